@@ -1,0 +1,42 @@
+"""windcontrol — model, identify, estimate and control variable-speed wind-turbine drive systems.
+
+Float64 is enabled here, once, for the whole package: design maths never runs in float32.
+"""
+
+from __future__ import annotations
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from windcontrol.errors import (  # noqa: E402
+    ConfigError,
+    DataError,
+    DesignError,
+    IdentificationError,
+    SimulationError,
+    WindControlError,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ConfigError",
+    "DataError",
+    "DesignError",
+    "IdentificationError",
+    "SimulationError",
+    "WindControlError",
+    "__version__",
+    "load_turbine",
+    "list_turbines",
+]
+
+
+def __getattr__(name: str):
+    # Lazy so that `import windcontrol` stays cheap and sub-packages can import errors freely.
+    if name in ("load_turbine", "list_turbines"):
+        from windcontrol.models import turbine
+
+        return getattr(turbine, name)
+    raise AttributeError(f"module 'windcontrol' has no attribute {name!r}")

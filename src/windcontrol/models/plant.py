@@ -1,0 +1,145 @@
+"""The `Plant` shape shared by linearisation, trim, EKF Jacobians, grey-box identification and simulation.
+
+A plant is a frozen dataclass holding a parameter pytree plus two pure functions::
+
+    derivatives(x, u, d, params) -> dx/dt      (continuous time)
+    outputs(x, u, d, params)     -> y
+
+with named states ``x``, inputs ``u``, disturbances ``d`` and outputs ``y``. Anything that only calls these
+two functions (``jax.jacfwd`` linearisation, RK4, EKF) works on every plant.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from windcontrol.errors import ConfigError
+
+__all__ = ["Plant", "rk4_step"]
+
+Array = jax.Array
+
+
+@dataclass(frozen=True)
+class Plant:
+    """A continuous-time plant ``dx/dt = f(x, u, d, p)``, ``y = h(x, u, d, p)``.
+
+    Parameters
+    ----------
+    name : str
+        Human-readable name (e.g. ``"nwp400/two_mass"``).
+    params : pytree
+        Parameters passed to both functions (a frozen dataclass registered as a pytree).
+    derivatives_fn, outputs_fn : callable
+        Pure functions ``(x, u, d, params) -> array``. Module-level functions (hashable), so a plant can be
+        a static argument of a jitted function.
+    state_names, input_names, disturbance_names, output_names : tuple of str
+        Names of the vector entries, following the package's naming table (``omega_r``, ``torque_gen`` …).
+    state_units, input_units, disturbance_units, output_units : tuple of str
+        Units of each entry (``"rad/s"``, ``"N m"`` …).
+    """
+
+    name: str
+    params: Any
+    derivatives_fn: Callable[[Array, Array, Array, Any], Array]
+    outputs_fn: Callable[[Array, Array, Array, Any], Array]
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    disturbance_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    state_units: tuple[str, ...] = field(default=())
+    input_units: tuple[str, ...] = field(default=())
+    disturbance_units: tuple[str, ...] = field(default=())
+    output_units: tuple[str, ...] = field(default=())
+
+    # -- evaluation ------------------------------------------------------------------------------------
+    def derivatives(self, x: Array, u: Array, d: Array) -> Array:
+        """Time derivative of the state [state units / s]."""
+        return self.derivatives_fn(x, u, d, self.params)
+
+    def outputs(self, x: Array, u: Array, d: Array) -> Array:
+        """Output vector [output units]."""
+        return self.outputs_fn(x, u, d, self.params)
+
+    # -- sizes and names -------------------------------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.input_names)
+
+    @property
+    def n_disturbances(self) -> int:
+        return len(self.disturbance_names)
+
+    @property
+    def n_outputs(self) -> int:
+        return len(self.output_names)
+
+    def index(self, name: str, kind: str = "state") -> int:
+        """Position of a named entry. ``kind`` is one of ``state``, ``input``, ``disturbance``, ``output``."""
+        names = {
+            "state": self.state_names,
+            "input": self.input_names,
+            "disturbance": self.disturbance_names,
+            "output": self.output_names,
+        }.get(kind)
+        if names is None:
+            raise ConfigError(f"kind: expected one of state/input/disturbance/output, found {kind!r}")
+        if name not in names:
+            raise ConfigError(f"{kind} name: expected one of {list(names)}, found {name!r}")
+        return names.index(name)
+
+    def with_params(self, params: Any) -> Plant:
+        """A copy of this plant with other parameters (same functions and names)."""
+        return replace(self, params=params)
+
+
+def _plant_flatten(p: Plant):
+    aux = (p.name, p.derivatives_fn, p.outputs_fn, p.state_names, p.input_names, p.disturbance_names,
+           p.output_names, p.state_units, p.input_units, p.disturbance_units, p.output_units)
+    return (p.params,), aux
+
+
+def _plant_unflatten(aux, children):
+    (name, f, h, sn, un, dn, yn, su, uu, du, yu) = aux
+    return Plant(name, children[0], f, h, sn, un, dn, yn, su, uu, du, yu)
+
+
+jax.tree_util.register_pytree_node(Plant, _plant_flatten, _plant_unflatten)
+
+
+def rk4_step(plant: Plant, x: Array, u: Array, d: Array, dt: float) -> Array:
+    """One classical fourth-order Runge–Kutta step with ``u`` and ``d`` held over the step.
+
+    Parameters
+    ----------
+    plant : Plant
+    x : array, shape (n_states,)
+        State at the start of the step [state units].
+    u, d : array
+        Inputs and disturbances, held constant (zero-order hold) [input/disturbance units].
+    dt : float
+        Step [s].
+    """
+    f = plant.derivatives
+    k1 = f(x, u, d)
+    k2 = f(x + 0.5 * dt * k1, u, d)
+    k3 = f(x + 0.5 * dt * k2, u, d)
+    k4 = f(x + dt * k3, u, d)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def as_vector(v: Any, n: int, field_name: str) -> Array:
+    """Convert to a float64 vector of length ``n`` or raise ConfigError naming ``field_name``."""
+    a = jnp.atleast_1d(jnp.asarray(v, dtype=jnp.float64))
+    if a.ndim != 1 or a.shape[0] != n:
+        raise ConfigError(f"{field_name}: expected a vector of length {n}, found shape {tuple(a.shape)}")
+    return a

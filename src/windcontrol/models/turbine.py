@@ -1,0 +1,568 @@
+"""Turbine files (TOML, validated by pydantic) and the plants assembled from them.
+
+A turbine file holds the rotor, aerodynamics (cp table file or analytic fit), drive train, generator,
+pitch actuator, tower and operating data. Values are plain numbers in SI units or ``"<number> <unit>"``
+strings (``"12.1 rpm"``, ``"1.8e5 kg m^2"``). Named variants override sections (the NWP400 file has
+``a-priori`` and ``identified`` drive trains). Fields listed under ``assumed`` are not given by the source
+and are documented defaults.
+
+``Turbine.plant(model)`` assembles a :class:`~windcontrol.models.plant.Plant`:
+
+* ``"rigid"`` — one mass: state [omega_r]; input [torque_gen]; disturbance [wind].
+* ``"two_mass"`` — Novak's drive train: states [omega_r, omega_g, theta_s]; input [torque_gen]; disturbance
+  [wind] (or [torque_aero] with ``aero=False``). Optional induction-generator slip stiffness μ.
+* ``"full"`` — 8 states [omega_r, omega_g, theta_s, pitch, pitch_rate, torque_gen, tower_x, tower_v];
+  inputs [torque_gen_cmd, pitch_cmd]; disturbance [wind]; rotor-effective wind relative to tower motion.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import jax
+import jax.numpy as jnp
+from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, model_validator
+
+from windcontrol.errors import ConfigError
+from windcontrol.models import aero, drivetrain, generator, pitch, tower
+from windcontrol.models.plant import Plant
+from windcontrol.models.units import UnitError, to_si
+
+__all__ = ["Turbine", "TurbineParams", "load_turbine", "list_turbines", "TurbineFile"]
+
+
+# ------------------------------------------------------------------------------------------------------
+# Schema
+# ------------------------------------------------------------------------------------------------------
+def _q(dimension: str, positive: bool = False, nonneg: bool = False):
+    def conv(v: object) -> float:
+        try:
+            x = to_si(v, dimension)
+        except UnitError as exc:
+            raise ValueError(str(exc)) from None
+        if not math.isfinite(x):
+            raise ValueError(f"expected a finite number, found {v!r}")
+        if positive and not x > 0:
+            raise ValueError(f"expected a positive value, found {v!r}")
+        if nonneg and x < 0:
+            raise ValueError(f"expected a non-negative value, found {v!r}")
+        return x
+
+    return Annotated[float, BeforeValidator(conv)]
+
+
+Length = _q("length", positive=True)
+Inertia = _q("inertia", positive=True)
+InertiaNN = _q("inertia", nonneg=True)
+Angle = _q("angle")
+AngSpeed = _q("angular_speed", positive=True)
+AngSpeedNN = _q("angular_speed", nonneg=True)
+AngFreq = _q("angular_frequency", positive=True)
+Torque = _q("torque", positive=True)
+TorqueRate = _q("torque_rate", positive=True)
+RotStiff = _q("rot_stiffness", positive=True)
+RotDamp = _q("rot_damping", nonneg=True)
+Power = _q("power", positive=True)
+Speed = _q("speed", positive=True)
+Time = _q("time", positive=True)
+Density = _q("density", positive=True)
+Mass = _q("mass", positive=True)
+Ratio = _q("dimensionless", positive=True)
+RatioNN = _q("dimensionless", nonneg=True)
+Emf = _q("emf_constant", positive=True)
+Resistance = _q("resistance", positive=True)
+Inductance = _q("inductance", positive=True)
+SlipStiff = _q("slip_stiffness", nonneg=True)
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RotorSection(_Section):
+    radius: Length
+    n_blades: int = 3
+    hub_height: Length
+    rho: Density = 1.225
+
+
+class AeroSection(_Section):
+    model: Literal["table", "heier"]
+    file: str | None = None
+    c: tuple[float, float, float, float, float, float, float] | None = None
+    cp_scale: Ratio = 1.0
+    tsr_scale: Ratio = 1.0
+    pitch_fine: Angle = 0.0
+
+    @model_validator(mode="after")
+    def _need_file(self) -> AeroSection:
+        if self.model == "table" and not self.file:
+            raise ValueError("field 'file': expected a cp table file name for model = 'table', found none")
+        return self
+
+
+class DrivetrainSection(_Section):
+    J_t: Inertia
+    J_g: Inertia | None = None
+    J_gen_hss: Inertia | None = None
+    K_s: RotStiff
+    B_s: RotDamp = 0.0
+    gearbox_ratio: Ratio = 1.0
+
+    @model_validator(mode="after")
+    def _one_generator_inertia(self) -> DrivetrainSection:
+        if (self.J_g is None) == (self.J_gen_hss is None):
+            raise ValueError("expected exactly one of 'J_g' (low-speed side) or 'J_gen_hss' (generator side), "
+                             f"found J_g={self.J_g}, J_gen_hss={self.J_gen_hss}")
+        return self
+
+
+class GeneratorSection(_Section):
+    tau: Time = 0.02
+    efficiency: Ratio = 1.0
+    slip_stiffness: SlipStiff = 0.0
+    k_e: Emf | None = None
+    R_g: Resistance | None = None
+    L: Inductance | None = None
+    pole_pairs: int | None = None
+
+
+class PitchSection(_Section):
+    omega: AngFreq = 2 * math.pi * 1.6
+    zeta: Ratio = 0.8
+    rate_max: AngSpeed = math.radians(8.0)
+    min: Angle = 0.0
+    max: Angle = math.radians(90.0)
+
+
+class TowerSection(_Section):
+    mass: Mass
+    frequency: AngFreq
+    zeta: RatioNN = 0.01
+
+
+class OperationSection(_Section):
+    rated_power: Power
+    rated_rotor_speed: AngSpeed
+    min_rotor_speed: AngSpeedNN = 0.0
+    wind_cut_in: Speed
+    wind_rated: Speed
+    wind_cut_out: Speed
+    torque_rate_max: TorqueRate | None = None
+
+    @model_validator(mode="after")
+    def _order(self) -> OperationSection:
+        if not self.wind_cut_in < self.wind_rated < self.wind_cut_out:
+            raise ValueError("expected wind_cut_in < wind_rated < wind_cut_out, found "
+                             f"{self.wind_cut_in} / {self.wind_rated} / {self.wind_cut_out} m/s")
+        return self
+
+
+class RigSection(_Section):
+    J_rig: Inertia
+
+
+class VariantSection(_Section):
+    description: str = ""
+    drivetrain: dict[str, Any] | None = None
+    aero: dict[str, Any] | None = None
+    generator: dict[str, Any] | None = None
+
+
+class TurbineFile(_Section):
+    """Schema of a turbine TOML file."""
+
+    name: str
+    description: str = ""
+    source: str = ""
+    assumed: list[str] = []
+    rotor: RotorSection
+    aero: AeroSection
+    drivetrain: DrivetrainSection
+    generator: GeneratorSection = GeneratorSection()
+    pitch: PitchSection = PitchSection()
+    tower: TowerSection | None = None
+    operation: OperationSection
+    rig: RigSection | None = None
+    default_variant: str | None = None
+    variants: dict[str, VariantSection] = {}
+
+
+# ------------------------------------------------------------------------------------------------------
+# Parameters pytree and plants
+# ------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TurbineParams:
+    """Plant parameters (SI). A pytree: numbers are leaves (differentiable, vmappable)."""
+
+    cp_model: Any
+    radius: float
+    rho: float
+    J_t: float
+    J_g: float
+    K_s: float
+    B_s: float
+    gearbox_ratio: float
+    pitch_fine: float
+    gen_tau: float
+    gen_efficiency: float
+    slip_stiffness: float
+    omega_sync: float
+    pitch_omega: float
+    pitch_zeta: float
+    pitch_rate_max: float
+    pitch_min: float
+    pitch_max: float
+    tower_mass: float
+    tower_stiffness: float
+    tower_damping: float
+
+
+_PARAM_FIELDS = [f for f in TurbineParams.__dataclass_fields__]
+jax.tree_util.register_dataclass(TurbineParams, data_fields=_PARAM_FIELDS, meta_fields=[])
+
+
+def _torque_aero(p: TurbineParams, omega_r, wind, pitch_angle):
+    return aero.torque_aero(p.cp_model, omega_r, wind, pitch_angle, p.radius, p.rho)
+
+
+def _rigid_f(x, u, d, p: TurbineParams):
+    qa = _torque_aero(p, x[0], d[0], p.pitch_fine)
+    return jnp.stack([drivetrain.one_mass_derivative(qa, u[0], p.J_t + p.J_g)])
+
+
+def _rigid_h(x, u, d, p: TurbineParams):
+    qa = _torque_aero(p, x[0], d[0], p.pitch_fine)
+    lam = aero.tip_speed_ratio(x[0], d[0], p.radius)
+    return jnp.stack([x[0], qa, qa * x[0], u[0] * x[0] * p.gen_efficiency, lam])
+
+
+def _two_mass_core(x, u, qa, p: TurbineParams):
+    qe = u[0] + generator.induction_torque(x[1], p.omega_sync, p.slip_stiffness)
+    dr, dg, dth = drivetrain.two_mass_derivatives(x[0], x[1], x[2], qa, qe, p.J_t, p.J_g, p.K_s, p.B_s)
+    return jnp.stack([dr, dg, dth]), qe
+
+
+def _two_mass_f(x, u, d, p: TurbineParams):
+    return _two_mass_core(x, u, _torque_aero(p, x[0], d[0], p.pitch_fine), p)[0]
+
+
+def _two_mass_h(x, u, d, p: TurbineParams):
+    qa = _torque_aero(p, x[0], d[0], p.pitch_fine)
+    qe = u[0] + generator.induction_torque(x[1], p.omega_sync, p.slip_stiffness)
+    q = drivetrain.shaft_torque(x[2], x[0], x[1], p.K_s, p.B_s)
+    lam = aero.tip_speed_ratio(x[0], d[0], p.radius)
+    return jnp.stack([x[1], x[0], q, qa, qe, qa * x[0], qe * x[1] * p.gen_efficiency, lam])
+
+
+def _two_mass_noaero_f(x, u, d, p: TurbineParams):
+    return _two_mass_core(x, u, d[0], p)[0]
+
+
+def _two_mass_noaero_h(x, u, d, p: TurbineParams):
+    qe = u[0] + generator.induction_torque(x[1], p.omega_sync, p.slip_stiffness)
+    q = drivetrain.shaft_torque(x[2], x[0], x[1], p.K_s, p.B_s)
+    return jnp.stack([x[1], x[0], q, qe])
+
+
+def _full_forces(x, d, p: TurbineParams):
+    wind_eff = d[0] - x[7]
+    qa = aero.torque_aero(p.cp_model, x[0], wind_eff, x[3], p.radius, p.rho)
+    lam = aero.tip_speed_ratio(x[0], wind_eff, p.radius)
+    th = 0.5 * p.rho * math.pi * p.radius**2 * p.cp_model.ct(lam, x[3]) * wind_eff**2
+    return wind_eff, qa, th, lam
+
+
+def _full_f(x, u, d, p: TurbineParams):
+    _, qa, th, _ = _full_forces(x, d, p)
+    dr, dg, dth = drivetrain.two_mass_derivatives(x[0], x[1], x[2], qa, x[5], p.J_t, p.J_g, p.K_s, p.B_s)
+    dp, dpr = pitch.pitch_actuator_derivatives(x[3], x[4], u[1], p.pitch_omega, p.pitch_zeta,
+                                               p.pitch_rate_max, p.pitch_min, p.pitch_max)
+    dq = generator.converter_torque_derivative(x[5], u[0], p.gen_tau)
+    dx, dv = tower.tower_derivatives(x[6], x[7], th, p.tower_mass, p.tower_damping, p.tower_stiffness)
+    return jnp.stack([dr, dg, dth, dp, dpr, dq, dx, dv])
+
+
+def _full_h(x, u, d, p: TurbineParams):
+    wind_eff, qa, th, lam = _full_forces(x, d, p)
+    q = drivetrain.shaft_torque(x[2], x[0], x[1], p.K_s, p.B_s)
+    cpv = p.cp_model.cp(lam, x[3])
+    return jnp.stack([x[1], x[0], x[1] * p.gearbox_ratio, q, qa, x[5], x[5] / p.gearbox_ratio, x[3],
+                      qa * x[0], x[5] * x[1] * p.gen_efficiency, lam, cpv, th, x[6], x[7], wind_eff])
+
+
+_PLANT_SPECS: dict[str, dict[str, Any]] = {
+    "rigid": dict(
+        f=_rigid_f, h=_rigid_h, states=("omega_r",), su=("rad/s",), inputs=("torque_gen",), iu=("N m",),
+        dist=("wind",), du=("m/s",), outputs=("omega_r", "torque_aero", "power_aero", "power", "tsr"),
+        ou=("rad/s", "N m", "W", "W", "-")),
+    "two_mass": dict(
+        f=_two_mass_f, h=_two_mass_h, states=("omega_r", "omega_g", "theta_s"), su=("rad/s", "rad/s", "rad"),
+        inputs=("torque_gen",), iu=("N m",), dist=("wind",), du=("m/s",),
+        outputs=("omega_g", "omega_r", "torque_shaft", "torque_aero", "torque_gen_total", "power_aero", "power",
+                 "tsr"),
+        ou=("rad/s", "rad/s", "N m", "N m", "N m", "W", "W", "-")),
+    "two_mass_noaero": dict(
+        f=_two_mass_noaero_f, h=_two_mass_noaero_h, states=("omega_r", "omega_g", "theta_s"),
+        su=("rad/s", "rad/s", "rad"), inputs=("torque_gen",), iu=("N m",), dist=("torque_aero",), du=("N m",),
+        outputs=("omega_g", "omega_r", "torque_shaft", "torque_gen_total"), ou=("rad/s", "rad/s", "N m", "N m")),
+    "full": dict(
+        f=_full_f, h=_full_h,
+        states=("omega_r", "omega_g", "theta_s", "pitch", "pitch_rate", "torque_gen", "tower_x", "tower_v"),
+        su=("rad/s", "rad/s", "rad", "rad", "rad/s", "N m", "m", "m/s"),
+        inputs=("torque_gen_cmd", "pitch_cmd"), iu=("N m", "rad"), dist=("wind",), du=("m/s",),
+        outputs=("omega_g", "omega_r", "omega_g_hss", "torque_shaft", "torque_aero", "torque_gen",
+                 "torque_gen_hss", "pitch", "power_aero", "power", "tsr", "cp", "thrust", "tower_x", "tower_v",
+                 "wind_eff"),
+        ou=("rad/s", "rad/s", "rad/s", "N m", "N m", "N m", "N m", "rad", "W", "W", "-", "-", "N", "m", "m/s",
+            "m/s")),
+}
+
+
+# ------------------------------------------------------------------------------------------------------
+# Turbine
+# ------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Turbine:
+    """A validated turbine (one variant). Build plants with :meth:`plant`.
+
+    Attributes
+    ----------
+    name, description, variant : str
+    variants : tuple of str   variant names available in the file
+    spec : TurbineFile        the validated file content (with the variant applied), SI units
+    params : TurbineParams    plant parameters
+    source : Path             file it was read from
+    """
+
+    name: str
+    description: str
+    variant: str | None
+    variants: tuple[str, ...]
+    spec: TurbineFile
+    params: TurbineParams
+    source: Path
+    assumed: tuple[str, ...] = field(default=())
+
+    @property
+    def radius(self) -> float:
+        """Rotor radius [m]."""
+        return self.params.radius
+
+    @property
+    def rho(self) -> float:
+        """Air density [kg/m³]."""
+        return self.params.rho
+
+    @property
+    def gearbox_ratio(self) -> float:
+        return self.params.gearbox_ratio
+
+    @property
+    def cp_model(self) -> aero.CpModel:
+        return self.params.cp_model
+
+    @property
+    def hub_height(self) -> float:
+        """Hub height [m]."""
+        return self.spec.rotor.hub_height
+
+    @property
+    def operation(self) -> OperationSection:
+        return self.spec.operation
+
+    @cached_property
+    def cp_opt(self) -> tuple[float, float]:
+        """(cp_max [-], tsr_opt [-]) at fine pitch, found numerically."""
+        c, lam, _ = aero.find_cp_max(self.cp_model, pitch=self.params.pitch_fine)
+        return c, lam
+
+    @property
+    def cp_max(self) -> float:
+        return self.cp_opt[0]
+
+    @property
+    def tsr_opt(self) -> float:
+        return self.cp_opt[1]
+
+    @property
+    def k_opt(self) -> float:
+        """Region-2 gain K = ½ρπR⁵cp_max/λ_opt³ on the low-speed side [N m s²/rad²]."""
+        return aero.k_opt(self.cp_max, self.tsr_opt, self.radius, self.rho)
+
+    @property
+    def k_opt_hss(self) -> float:
+        """Region-2 gain on the generator side: K/N³ [N m s²/rad²] (Q_hss = K_hss ω_hss²)."""
+        return self.k_opt / self.gearbox_ratio**3
+
+    @property
+    def rated_torque(self) -> float:
+        """Generator torque at rated power and rated speed, low-speed side [N m]."""
+        op = self.spec.operation
+        return op.rated_power / (op.rated_rotor_speed * self.params.gen_efficiency)
+
+    def plant(self, model: str = "two_mass", aero: bool = True) -> Plant:
+        """Assemble a plant: ``"rigid"``, ``"two_mass"`` (``aero=False``: torque_aero as disturbance) or
+        ``"full"`` (needs a ``[tower]`` section)."""
+        key = model if (aero or model != "two_mass") else "two_mass_noaero"
+        if key not in _PLANT_SPECS:
+            raise ConfigError(f"model: expected one of ['rigid', 'two_mass', 'full'], found {model!r}")
+        if model == "full" and self.spec.tower is None:
+            raise ConfigError(f"{self.source}: field 'tower': expected a [tower] section for the full model, "
+                              "found none")
+        s = _PLANT_SPECS[key]
+        return Plant(f"{self.name}/{key}", self.params, s["f"], s["h"], s["states"], s["inputs"], s["dist"],
+                     s["outputs"], s["su"], s["iu"], s["du"], s["ou"])
+
+    def with_params(self, **changes: float) -> Turbine:
+        """A copy with some plant parameters changed (validated: finite, non-negative)."""
+        for k, v in changes.items():
+            if k not in _PARAM_FIELDS or k == "cp_model":
+                raise ConfigError(f"parameter: expected one of {_PARAM_FIELDS[1:]}, found {k!r}")
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"{k}: expected a finite non-negative number, found {v!r}")
+        return replace(self, params=replace(self.params, **changes))
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary: name, geometry, cp_max, tsr_opt, k_opt (both sides), drive-train modes."""
+        from windcontrol.linear import linearize, modes
+
+        plant = self.plant("two_mass", aero=False)
+        ss = linearize(plant, jnp.zeros(3), jnp.zeros(1), jnp.zeros(1))
+        osc = modes(ss).oscillatory()
+        p = self.params
+        return {
+            "name": self.name, "variant": self.variant, "variants": list(self.variants),
+            "description": self.description, "rotor_radius": p.radius, "gearbox_ratio": p.gearbox_ratio,
+            "rho": p.rho, "hub_height": self.hub_height, "cp_max": self.cp_max, "tsr_opt": self.tsr_opt,
+            "k_opt_lss": self.k_opt, "k_opt_hss": self.k_opt_hss, "J_t": p.J_t, "J_g": p.J_g, "K_s": p.K_s,
+            "B_s": p.B_s, "rated_power": self.spec.operation.rated_power,
+            "rated_rotor_speed": self.spec.operation.rated_rotor_speed,
+            "antiresonance_rad_s": math.sqrt(p.K_s / p.J_t),
+            "modes": [{"wn_rad_s": float(w), "zeta": float(z)} for w, z in zip(osc.wn, osc.zeta, strict=True)],
+            "assumed": list(self.assumed), "source": str(self.source),
+        }
+
+
+# ------------------------------------------------------------------------------------------------------
+# Loading
+# ------------------------------------------------------------------------------------------------------
+def _data_dir() -> Path:
+    return Path(str(resources.files("windcontrol") / "data"))
+
+
+def list_turbines() -> list[str]:
+    """Names of the turbines shipped with the package."""
+    return sorted(p.stem for p in _data_dir().glob("*.toml"))
+
+
+def _format_validation(path: Path, exc: ValidationError) -> str:
+    e = exc.errors()[0]
+    loc = ".".join(str(x) for x in e["loc"]) or "<file>"
+    msg = e["msg"].removeprefix("Value error, ")
+    if e["type"] == "missing":
+        return f"{path}: field '{loc}': expected a value, found none (missing)"
+    if e["type"] == "extra_forbidden":
+        return f"{path}: field '{loc}': expected no such field (unknown), found {e.get('input')!r}"
+    if "found" in msg:
+        return f"{path}: field '{loc}': {msg}"
+    return f"{path}: field '{loc}': {msg}, found {e.get('input')!r}"
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _build_cp(spec: AeroSection, folder: Path, path: Path) -> aero.CpModel:
+    if spec.model == "table":
+        f = (folder / spec.file).resolve()
+        if not f.exists():
+            raise ConfigError(f"{path}: field 'aero.file': expected an existing cp table file, found {f}")
+        table = aero.read_rosco_cp(f)
+        if spec.cp_scale != 1.0 or spec.tsr_scale != 1.0:
+            raise ConfigError(f"{path}: field 'aero.cp_scale': expected 1 for a table (scale the table itself), "
+                              f"found {spec.cp_scale}")
+        return table
+    kw = {} if spec.c is None else {"c": spec.c}
+    return aero.HeierCp(cp_scale=spec.cp_scale, tsr_scale=spec.tsr_scale, source=str(path), **kw)
+
+
+def load_turbine(name_or_path: str | Path, variant: str | None = None) -> Turbine:
+    """Load and validate a shipped turbine by name (``"nwp400"``, ``"small300w"``, ``"nrel5mw"``) or a
+    TOML file by path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+    variant : str, optional
+        A variant defined in the file (default: the file's ``default_variant``).
+
+    Raises
+    ------
+    ConfigError
+        Unknown name, unreadable file, or a field that fails validation (the message names the file, the
+        field, what was expected and what was found).
+    """
+    p = Path(name_or_path)
+    if p.suffix != ".toml" and not p.exists():
+        cand = _data_dir() / f"{name_or_path}.toml"
+        if not cand.exists():
+            raise ConfigError(f"turbine: expected a shipped name among {list_turbines()} or a .toml path, "
+                              f"found {str(name_or_path)!r}")
+        p = cand
+    try:
+        raw = tomllib.loads(p.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read turbine file ({exc.strerror})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: expected valid TOML, found a syntax error ({exc})") from exc
+    try:
+        base = TurbineFile.model_validate(raw)
+    except ValidationError as exc:
+        raise ConfigError(_format_validation(p, exc)) from None
+    chosen = variant if variant is not None else base.default_variant
+    if chosen is not None:
+        if chosen not in base.variants:
+            raise ConfigError(f"{p}: variant: expected one of {sorted(base.variants)}, found {chosen!r}")
+        v = raw.get("variants", {}).get(chosen, {})
+        merged = dict(raw)
+        for sec in ("drivetrain", "aero", "generator"):
+            if sec in v:
+                merged[sec] = _merge(raw.get(sec, {}), v[sec])
+        try:
+            spec = TurbineFile.model_validate(merged)
+        except ValidationError as exc:
+            raise ConfigError(_format_validation(p, exc).replace(": field '", f": variant '{chosen}': field '", 1)) \
+                from None
+    else:
+        spec = base
+    cp_model = _build_cp(spec.aero, p.parent, p)
+    dt = spec.drivetrain
+    J_g = dt.J_g if dt.J_g is not None else drivetrain.inertia_to_lss(dt.J_gen_hss, dt.gearbox_ratio)
+    tw = spec.tower
+    if tw is not None:
+        k_tw, c_tw = tower.tower_from_frequency(tw.mass, tw.frequency, tw.zeta)
+        m_tw = tw.mass
+    else:
+        m_tw, k_tw, c_tw = 1.0, 1.0, 1.0
+    op = spec.operation
+    g = spec.generator
+    params = TurbineParams(
+        cp_model=cp_model, radius=spec.rotor.radius, rho=spec.rotor.rho, J_t=dt.J_t, J_g=J_g, K_s=dt.K_s,
+        B_s=dt.B_s, gearbox_ratio=dt.gearbox_ratio, pitch_fine=spec.aero.pitch_fine, gen_tau=g.tau,
+        gen_efficiency=g.efficiency, slip_stiffness=g.slip_stiffness, omega_sync=op.rated_rotor_speed,
+        pitch_omega=spec.pitch.omega, pitch_zeta=spec.pitch.zeta, pitch_rate_max=spec.pitch.rate_max,
+        pitch_min=spec.pitch.min, pitch_max=spec.pitch.max, tower_mass=m_tw, tower_stiffness=k_tw,
+        tower_damping=c_tw,
+    )
+    return Turbine(spec.name, spec.description, chosen, tuple(sorted(base.variants)), spec, params, p,
+                   tuple(spec.assumed))

@@ -1,9 +1,9 @@
-import control
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+import control
 from windcontrol.errors import ConfigError
 from windcontrol.linear import StateSpace, c2d, d2c, linearize, modes, trim, zeros
 from windcontrol.models import aero

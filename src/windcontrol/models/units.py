@@ -81,5 +81,6 @@ def to_si(value: object, dimension: str) -> float:
     table = UNITS[dimension]
     if unit not in table:
         accepted = sorted({k for k in table if k}) or ["-"]
-        raise UnitError(f"expected a unit of {dimension} among {accepted}, found {parts[1] if len(parts) > 1 else ''!r}")
+        found = parts[1] if len(parts) > 1 else ""
+        raise UnitError(f"expected a unit of {dimension} among {accepted}, found {found!r}")
     return number * table[unit]

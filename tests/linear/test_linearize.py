@@ -1,9 +1,9 @@
+import control
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-import control
 from windcontrol.errors import ConfigError
 from windcontrol.linear import StateSpace, c2d, d2c, linearize, modes, trim, zeros
 from windcontrol.models import aero
@@ -65,7 +65,7 @@ def test_c2d_d2c_round_trip_and_against_control(nwp400):
         d = c2d(ss, 0.05, method)
         ref = control.c2d(ss.to_control(), 0.05, method)
         assert_allclose(np.sort_complex(d.poles()), np.sort_complex(control.poles(ref)), rtol=1e-10)
-        assert_allclose(d.freqresp([1.0, 10.0]), ref.frequency_response([1.0, 10.0]).fresp.transpose(2, 0, 1),
+        assert_allclose(d.freqresp([1.0, 10.0]), ref.frequency_response([1.0, 10.0]).frdata.transpose(2, 0, 1),
                         rtol=1e-9)
         back = d2c(d, method)
         assert_allclose(back.A, ss.A, rtol=1e-8, atol=1e-8 * np.abs(ss.A).max())

@@ -151,6 +151,11 @@ class CpTable:
         return self.ct_values is not None
 
     @property
+    def tsr_min(self) -> float:
+        """Smallest tip-speed ratio of the table [-]."""
+        return float(self.tsr[0])
+
+    @property
     def has_pitch(self) -> bool:
         return self.pitch.size > 1
 
@@ -166,9 +171,10 @@ class CpTable:
             iy = jnp.clip(jnp.floor(uy), 0, m - 2).astype(jnp.int32)
             wy = _cr_weights(uy - iy)
             block = jax.lax.dynamic_slice(table, (ix, iy), (4, 4))
-            return wx @ block @ wy
+            # elementwise products + sum fuse inside jitted loops; tiny dots do not (2x slower per RK4 step)
+            return jnp.sum(wx[:, None] * block * wy[None, :])
         block = jax.lax.dynamic_slice(table, (ix, 0), (4, 1))[:, 0]
-        return wx @ block
+        return jnp.sum(wx * block)
 
     def cp(self, tsr: Array, pitch: Array) -> Array:
         """Power coefficient [-] at tip-speed ratio ``tsr`` [-] and pitch [rad] (scalars)."""
@@ -240,6 +246,7 @@ class HeierCp:
     source: str = "<heier>"
 
     has_ct = True
+    tsr_min = 0.5
 
     def __post_init__(self) -> None:
         if len(self.c) != 7:
@@ -375,8 +382,14 @@ def ct(model: CpModel, tsr: Array, pitch: Array = 0.0) -> Array:
 
 
 def cq(model: CpModel, tsr: Array, pitch: Array = 0.0) -> Array:
-    """Torque coefficient cq = cp/λ [-]."""
-    return model.cp(tsr, pitch) / tsr
+    """Torque coefficient cq = cp/λ [-].
+
+    Below the model's smallest tip-speed ratio (``tsr_min``: a table's first grid point, 0.5 for the analytic
+    fit) cq is held at its value there — the starting-torque end — so standstill and reverse rotation give a
+    finite torque instead of cp/λ → ∞.
+    """
+    lam = jnp.maximum(tsr, model.tsr_min)
+    return model.cp(lam, pitch) / lam
 
 
 def torque_aero(model: CpModel, omega_r: Array, wind: Array, pitch: Array, radius: float, rho: float) -> Array:

@@ -68,10 +68,10 @@ class NovakSettings:
     dt_ctrl: float = 0.05
     dt_plant: float = 0.01
     alphas: tuple[float, ...] = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1e3, 1e4)
-    nl_alphas: tuple[float, ...] = (3.0, 10.0, 30.0, 100.0, 1e3)
+    nl_alphas: tuple[float, ...] = (3.0, 10.0, 30.0, 100.0, 300.0, 1e3)
     nl_duration: float = 300.0
-    nl_filter_times: tuple[float, ...] = (0.5, 1.5, 4.0, 10.0)
-    nl_seeds: int = 2
+    nl_filter_times: tuple[float, ...] = (0.3, 1.0, 3.0, 8.0)
+    nl_seeds: int = 3
     id_duration: float = 600.0
     prbs_amplitude: float = 2.0e4
     id_intensity: float = 0.05
@@ -105,8 +105,9 @@ class NovakSettings:
     @classmethod
     def quick(cls, seed: int = 1) -> NovakSettings:
         """A reduced size for tests (seconds): fewer α values, shorter runs, one seed."""
-        return cls(seed=seed, alphas=(1.0, 10.0, 100.0, 1e3), nl_alphas=(3.0, 100.0, 1e3), nl_duration=60.0,
-                   nl_filter_times=(0.5, 4.0), nl_seeds=1, id_duration=300.0, grey_box_starts=1)
+        return cls(seed=seed, alphas=(1.0, 10.0, 100.0, 1e3), nl_alphas=(3.0, 10.0, 30.0, 100.0, 1e3),
+                   nl_duration=150.0, nl_filter_times=(0.5, 2.0, 6.0), nl_seeds=2, id_duration=300.0,
+                   grey_box_starts=1)
 
 
 @dataclass

@@ -41,6 +41,10 @@ def fig_tradeoff(rows: list[dict[str, Any]], title: str):
     ax.set_xlabel("mean power loss [% of optimal]")
     ax.set_ylabel("torque std (shaft + generator) [normalised]")
     ax.set_xscale("log")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     ax.set_title(title)

@@ -109,7 +109,7 @@ def identification_study(turbine: Turbine, s: Any) -> dict[str, Any]:
     try:
         grey = ident.GreyBox(plant=guess, free=("J_t", "J_g", "K_s", "B_s"), input="torque_gen", output="omega_g",
                              x0=_x_op(turbine, model), u0=[q0], d0=[s.wind_mean], n_starts=s.grey_box_starts,
-                             seed=s.seed).fit(gdata)
+                             seed=s.seed, max_iter=200).fit(gdata)
         grey_note = f"converged: {grey.n_iter_} iterations"
     except IdentificationError as exc:  # reported in the table and the report, not hidden
         log.warning("grey-box fit did not converge: %s", exc)

@@ -16,7 +16,23 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Report", "software_versions"]
+__all__ = ["Report", "software_versions", "writable_folder"]
+
+
+def writable_folder(out: str | Path, field_name: str = "out") -> Path:
+    """Create ``out`` if needed and check it can be written (a probe file), or raise ConfigError naming
+    ``field_name`` — before a long study starts, not after."""
+    from windcontrol.errors import ConfigError
+
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f"{field_name}: expected a writable folder, found {out} ({exc.strerror})") from exc
+    return out
 
 
 def software_versions() -> dict[str, str]:

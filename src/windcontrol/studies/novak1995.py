@@ -260,16 +260,10 @@ def run(settings: NovakSettings, out: str | Path, progress: Callable[[str], None
     progress : called with each stage name once it has finished
     turbine : the plant (default: ``nwp400``, identified variant)
     """
+    from windcontrol.report import writable_folder
     from windcontrol.studies import novak_nonlinear, novak_report
 
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(f"out: expected a writable folder, found {out} ({exc.strerror})") from exc
+    out = writable_folder(out)
     done = progress or (lambda name: None)
     turbine = turbine or load_turbine("nwp400")
     result = NovakResult(settings)

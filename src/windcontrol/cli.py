@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -126,6 +127,484 @@ def study_cmd(
     if name != "novak1995":
         raise ConfigError(f"study: expected one of ['novak1995'], found {name!r}")
     _run_novak(out, quick=quick, seed=seed)
+
+
+_SUMMARY_ROWS = (  # (key, label, scale, unit)
+    ("power_mean", "mean power", 1e-3, "kW"),
+    ("rotor_speed_mean", "mean rotor speed", 60.0 / (2.0 * 3.141592653589793), "rpm"),
+    ("rotor_speed_max", "max rotor speed", 60.0 / (2.0 * 3.141592653589793), "rpm"),
+    ("rotor_speed_std", "rotor speed std", 60.0 / (2.0 * 3.141592653589793), "rpm"),
+    ("tsr_mean", "mean tip-speed ratio", 1.0, "-"),
+    ("gen_torque_std", "generator torque std (LSS)", 1e-3, "kN m"),
+    ("pitch_mean", "mean pitch", 180.0 / 3.141592653589793, "deg"),
+    ("wind_mean", "mean wind", 1.0, "m/s"),
+    ("duration", "duration", 1.0, "s"),
+)
+
+
+@app.command("simulate")
+def simulate_cmd(
+    turbine: Annotated[str, typer.Option(help="Shipped turbine name (nrel5mw, nwp400) or path to a TOML file.")]
+    = "nrel5mw",
+    variant: Annotated[str | None, typer.Option(help="Variant in the turbine file.")] = None,
+    wind: Annotated[str, typer.Option(help="Wind model: steady, step, ramp, ntm (IEC Kaimal turbulence), novak "
+                                           "(first-order turbulence), eog, edc, ecd, ews, or file:PATH "
+                                           "(CSV/Parquet with time \\[s] and wind \\[m/s] columns).")] = "ntm",
+    mean: Annotated[float, typer.Option(help="Mean hub-height wind speed \\[m/s].")] = 12.0,
+    turbulence_class: Annotated[str, typer.Option("--class", help="IEC turbulence category A+, A, B or C "
+                                                                  "(NTM intensity; also sizes the EOG).")] = "B",
+    turbine_class: Annotated[str, typer.Option(help="IEC turbine class I, II or III (V_ref for the EOG/ECD).")]
+    = "I",
+    seed: Annotated[int, typer.Option(help="Seed of the wind and the sensor noise (first seed of a batch) \\[-].")]
+    = 1,
+    seeds: Annotated[int, typer.Option(help="Number of seeds: N > 1 runs a batch of seeds seed … seed+N−1 "
+                                            "(one vmapped simulation, with a progress bar) \\[-].")] = 1,
+    duration: Annotated[float, typer.Option(help="Simulated time \\[s].")] = 600.0,
+    dt: Annotated[float, typer.Option(help="Plant (RK4) time step \\[s].")] = 0.01,
+    dt_ctrl: Annotated[float, typer.Option(help="Controller sample time \\[s], an integer multiple of --dt.")]
+    = 0.01,
+    decimation: Annotated[int, typer.Option(help="Log every N plant steps \\[-].")] = 10,
+    t_event: Annotated[float, typer.Option(help="Start of the step/ramp/gust event \\[s].")] = 10.0,
+    delta: Annotated[float, typer.Option(help="Wind change of --wind step/ramp \\[m/s].")] = 2.0,
+    omega_n: Annotated[float, typer.Option(help="Pitch-loop natural frequency of the baseline controller "
+                                                "\\[rad/s].")] = 0.6,
+    zeta: Annotated[float, typer.Option(help="Pitch-loop damping ratio of the baseline controller \\[-].")] = 0.7,
+    speed_noise: Annotated[float, typer.Option(help="White noise on the measured generator speed (low-speed "
+                                                    "side) \\[rad/s].")] = 0.0,
+    tach_pulses: Annotated[int, typer.Option(help="Pulse tachometer on the generator speed: pulses per "
+                                                  "revolution (low-speed side) \\[-]; 0 = ideal.")] = 0,
+    out: Annotated[Path | None, typer.Option(help="Write the logged signals (SI units) to this Parquet file.")]
+    = None,
+    plot: Annotated[Path | None, typer.Option(help="Write a PNG of wind, rotor speed, pitch, torque, power.")]
+    = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object of summary statistics in SI "
+                                                         "units instead of the table.")] = False,
+) -> None:
+    """Closed-loop simulation of a turbine (full 8-state plant) with the baseline controller.
+
+    Summary statistics in SI units (--json): power_mean \\[W], rotor_speed_mean/max/std \\[rad/s], tsr_mean \\[-],
+    gen_torque_std \\[N m], pitch_mean \\[rad], duration \\[s].
+    """
+    from windcontrol.control.baseline import BaselineSettings, baseline_controller
+    from windcontrol.errors import ConfigError
+    from windcontrol.models.turbine import load_turbine
+    from windcontrol.models.wind import wind_from_spec
+    from windcontrol.sim import ActuatorLimits, Sensor, pulse_tachometer, simulate, simulate_batch
+
+    if seeds < 1:
+        raise ConfigError(f"--seeds: expected a positive number of seeds, found {seeds}")
+    if seed < 0:
+        raise ConfigError(f"--seed: expected a non-negative integer, found {seed}")
+    if tach_pulses < 0:
+        raise ConfigError(f"--tach-pulses: expected a non-negative number of pulses, found {tach_pulses}")
+    t = load_turbine(turbine, variant=variant)
+    plant = t.plant("full")
+    ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
+    sensor = pulse_tachometer(tach_pulses, dt_ctrl, noise_std=speed_noise) if tach_pulses else Sensor(speed_noise)
+    seed_list = [seed + i for i in range(seeds)]
+    winds = [wind_from_spec(wind, mean, duration, dt, s, turbulence_class, turbine_class=turbine_class,
+                            rotor_diameter=2.0 * t.radius, hub_height=t.hub_height, t_event=t_event, delta=delta)
+             for s in seed_list]
+    meta = {"wind": wind, "wind_mean_setting": mean, "turbulence_class": turbulence_class,
+            "turbine_class": turbine_class, "wind_seeds": seed_list, "turbine_file": str(t.source)}
+    kw = dict(duration=duration, dt_plant=dt, sensors={"omega_g": sensor}, actuators=ActuatorLimits.for_turbine(t),
+              decimation=decimation, metadata=meta)
+    if seeds == 1:
+        with err_console.status(f"simulating {duration:g} s of {t.name} (compiling on first use) …"):
+            res = simulate(plant, ctrl, winds[0], seed=seed, **kw)
+    else:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      console=err_console) as prog:
+            task = prog.add_task(f"{t.name}: {seeds} seeds × {duration:g} s", total=seeds)
+            res = simulate_batch(plant, ctrl, [w.values for w in winds], seeds=seed_list,
+                                 chunk_size=min(seeds, 16), progress=lambda done, total: prog.update(task,
+                                                                                                    completed=done),
+                                 **kw)
+    if out is not None:
+        res.to_parquet(out)
+    if plot is not None:
+        from windcontrol.plotting import plot_simulation
+
+        plot_simulation(res).savefig(plot, dpi=110)
+    summ = res.summary()
+    if as_json:
+        obj = {**summ, "turbine": t.name, "wind": wind, "seeds": seed_list, "out": str(out) if out else None}
+        if seeds > 1:
+            obj["per_seed"] = [res.scenario(i).summary() for i in range(seeds)]
+        _print_json(obj)
+        return
+    table = Table(title=f"{t.name} · wind {wind} {mean:g} m/s (class {turbulence_class}) · "
+                        f"{'seed ' + str(seed) if seeds == 1 else f'{seeds} seeds (pooled)'}")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    table.add_column("unit")
+    for key, label, k, unit in _SUMMARY_ROWS:
+        table.add_row(label, f"{summ[key] * k:.4g}", unit)
+    console.print(table)
+    if out is not None:
+        console.print(f"Signals: [bold]{out}[/bold]")
+
+
+
+# ------------------------------------------------------------------------------------------------------
+# windcontrol campaign run|status|report
+# ------------------------------------------------------------------------------------------------------
+campaign_app = typer.Typer(add_completion=False, no_args_is_help=True,
+                           help="Load-case campaigns: declarative sweeps, a result store, local or Dask execution.")
+app.add_typer(campaign_app, name="campaign")
+
+
+def _campaign_executor(out: Path, scheduler: str | None, local_cluster: int | None, workers: int | None):
+    """(executor, closer): the executor the options ask for and a function that releases what it started."""
+    from windcontrol.campaign import DaskExecutor, LocalExecutor
+    from windcontrol.errors import ConfigError
+
+    if scheduler is not None and local_cluster is not None:
+        raise ConfigError("--scheduler, --local-cluster: expected at most one of them, found both")
+    if local_cluster is not None and local_cluster < 1:
+        raise ConfigError(f"--local-cluster: expected a positive number of workers, found {local_cluster}")
+    if workers is not None and workers < 0:
+        raise ConfigError(f"--workers: expected a non-negative number of processes, found {workers}")
+    if workers is not None and (scheduler is not None or local_cluster is not None):
+        raise ConfigError("--workers: expected it only for local execution (without --scheduler or "
+                          "--local-cluster), found both")
+    if scheduler is None and local_cluster is None:
+        import os
+
+        n = min(2, os.cpu_count() or 1) if workers is None else workers
+        return LocalExecutor(workers=n, compilation_cache=out / ".jax-cache"), lambda: None
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"--scheduler: expected a reachable Dask scheduler, found none at {scheduler!r} "
+                              f"({exc})") from exc
+        return DaskExecutor(client), client.close
+    cluster = LocalCluster(n_workers=local_cluster, threads_per_worker=1, processes=True, host="127.0.0.1",
+                           dashboard_address=None)
+    client = Client(cluster)
+
+    def close() -> None:
+        client.close()
+        cluster.close()
+
+    return DaskExecutor(client), close
+
+
+@campaign_app.command("run")
+def campaign_run_cmd(
+    file: Annotated[Path, typer.Argument(help="Campaign file (TOML).")],
+    out: Annotated[Path, typer.Option("--out", help="Result folder (created; an existing one of the same campaign "
+                                                    "is resumed: finished cases are skipped).")],
+    scheduler: Annotated[str | None, typer.Option(help="Address of a Dask scheduler, e.g. tcp://host:8786.")]
+    = None,
+    local_cluster: Annotated[int | None, typer.Option(help="Start a dask.distributed LocalCluster with N worker "
+                                                           "processes on this machine.")] = None,
+    workers: Annotated[int | None, typer.Option(help="Local execution (default): number of worker processes "
+                                                     "(0 = in this process; default min(2, CPUs)).")] = None,
+    retry_failed: Annotated[bool, typer.Option(help="Also rerun batches that failed earlier.")] = False,
+) -> None:
+    """Run or resume a campaign: batches of vmapped cases, progress with rate and ETA; Ctrl-C keeps finished
+    results (rerun the same command to resume)."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from windcontrol.campaign import load_campaign, run_plan
+
+    camp, text = load_campaign(file)  # validated before any cluster starts
+    executor, close = _campaign_executor(out, scheduler, local_cluster, workers)
+    try:
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                      TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                      TimeRemainingColumn(), console=err_console) as prog:
+            task = prog.add_task(f"{camp.name} [{executor.description}]", total=None, rate="")
+
+            def on_progress(p) -> None:
+                prog.update(task, total=p.total, completed=p.done,
+                            rate=f"{p.rate_per_min:.1f} runs/min" + (f", {p.failed} failed" if p.failed else ""))
+
+            summary = run_plan(camp, text, out, executor=executor, progress=on_progress, retry_failed=retry_failed)
+    except KeyboardInterrupt:
+        from windcontrol.campaign import CampaignStore
+
+        c = CampaignStore.open(out).counts() if (out / "campaign.json").exists() else {"done": 0, "total": 0}
+        err_console.print(f"interrupted: {c['done']} of {c['total']} cases done and kept in {out}; run the same "
+                          "command to resume", markup=False, highlight=False)
+        raise typer.Exit(130) from None
+    finally:
+        close()
+    c = summary.counts
+    console.print(f"{c['done']} of {c['total']} cases done ({c['failed']} failed) in {summary.wall_s:.1f} s; "
+                  f"results: [bold]{out}[/bold]")
+    if c["failed"]:
+        raise typer.Exit(1)
+
+
+@campaign_app.command("status")
+def campaign_status_cmd(
+    folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Cases and batches by status, sessions, failures, and a read-back check of every result file."""
+    from windcontrol.campaign import CampaignStore
+
+    store = CampaignStore.open(folder)
+    counts = store.counts()
+    batches = store.batches()
+    failed = [{"batch_id": b.batch_id, "error": b.error} for b in batches if b.status == "failed"]
+    problems = store.verify()
+    obj = {"campaign": store.campaign.name, "cases": counts,
+           "batches": {s: sum(b.status == s for b in batches) for s in ("pending", "running", "done", "failed")},
+           "sessions": store.sessions(), "failed": failed, "problems": problems}
+    if as_json:
+        _print_json(obj)
+        return
+    table = Table(title=f"campaign {store.campaign.name} · {folder}")
+    for col in ("status", "cases", "batches"):
+        table.add_column(col, justify="right")
+    for s in ("done", "pending", "running", "failed"):
+        table.add_row(s, str(counts[s]), str(obj["batches"][s]))
+    table.add_row("total", str(counts["total"]), str(len(batches)))
+    console.print(table)
+    console.print(f"{len(obj['sessions'])} session(s): " + "; ".join(s["executor"] for s in obj["sessions"]))
+    for f in failed:
+        console.print(f"batch {f['batch_id']} failed: {f['error']}", markup=False, highlight=False)
+    console.print("files: all read back" if not problems else "files: " + "; ".join(problems), markup=False)
+
+
+@campaign_app.command("report")
+def campaign_report_cmd(
+    folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print lifetime DELs and AEP as JSON.")] = False,
+) -> None:
+    """Aggregate statistics, lifetime DELs and AEP into tables, plots and DIR/report/report.html."""
+    from windcontrol.campaign.report import campaign_report
+
+    tables, path = campaign_report(folder)
+    if as_json:
+        _print_json({"lifetime_del": tables.lifetime_del.to_dict("records"), "aep": tables.aep.to_dict("records"),
+                     "weights": tables.weights_note, "report": str(path)})
+        return
+    for title, df in (("Lifetime DELs", tables.lifetime_del), ("AEP [MWh]", tables.aep)):
+        if df.empty:
+            continue
+        table = Table(title=title)
+        for col in df.columns:
+            table.add_column(str(col), justify="right")
+        for row in df.itertuples(index=False):
+            table.add_row(*[f"{v:.5g}" if isinstance(v, float) else str(v) for v in row])
+        console.print(table)
+    console.print(f"Report: [bold]{path}[/bold]")
+
+# ---- emulator (issue 10) --------------------------------------------------------------------------------------
+@app.command("rig")
+def rig_cmd(
+    virtual: Annotated[bool, typer.Option("--virtual", help="Run the virtual rig (pseudo-terminals).")] = False,
+    port_file: Annotated[Path | None, typer.Option(help="Write the port names (JSON) here once open.")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the rig's meter noise and faults.")] = 0,
+    load: Annotated[float, typer.Option(help="Initial load per phase \\[ohm], one of the load bank.")] = 2.0,
+    turbine: Annotated[str, typer.Option(help="Turbine whose rig inertia and generator are simulated.")]
+    = "small300w",
+) -> None:
+    """The virtual rig: DC motor + Mentor II drive + 300 W PMSG + load bank + two SCPI meters on ptys."""
+    from windcontrol.emulator.rig import RigParams, serve_virtual_rig, with_load
+    from windcontrol.errors import ConfigError
+    from windcontrol.models.turbine import load_turbine
+
+    if not virtual:
+        raise ConfigError("rig: expected --virtual (the only rig this command runs), found no option")
+    params = with_load(RigParams.from_turbine(load_turbine(turbine)), load)
+
+    def ready(names: dict) -> None:
+        for role in ("drive", "current_meter", "voltage_meter", "control"):
+            console.print(f"{role}: {names[role]}")
+        sys.stdout.flush()
+
+    serve_virtual_rig(params, port_file, seed=seed, on_ready=ready)
+
+
+@app.command("emulate")
+def emulate_cmd(
+    turbine: Annotated[str, typer.Option(help="Shipped turbine name or turbine file.")] = "small300w",
+    rig: Annotated[str, typer.Option(help="'virtual' or a port file (JSON: drive, current_meter, "
+                                          "voltage_meter).")] = "virtual",
+    http: Annotated[str, typer.Option(help="Dashboard HOST:PORT.")] = "127.0.0.1:8050",
+    wind: Annotated[float, typer.Option(help="Initial wind speed \\[m/s].")] = 9.0,
+    rate: Annotated[float, typer.Option(help="Loop rate \\[Hz] (1–1000).")] = 100.0,
+    inertia: Annotated[bool, typer.Option(help="Inertia emulation.")] = True,
+    compensation: Annotated[bool, typer.Option(help="Active friction compensation (PI).")] = True,
+    log: Annotated[Path | None, typer.Option(help="CSV log of the loop signals (SI units).")] = None,
+    token: Annotated[str | None, typer.Option(help="Token the page must send (required off 127.0.0.1).")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the virtual rig.")] = 0,
+) -> None:
+    """Real-time turbine emulator with its operator page (loop and rig in their own processes)."""
+    from windcontrol.emulator.loop import EmulatorConfig
+    from windcontrol.emulator.session import run_emulate
+    from windcontrol.errors import ConfigError
+
+    if not 1.0 <= rate <= 1000.0:
+        raise ConfigError(f"--rate: expected 1–1000 Hz, found {rate:g}")
+    cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation)
+
+    def ready(info: dict) -> None:
+        console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}")
+        sys.stdout.flush()
+
+    run_emulate(turbine, rig, http, config=cfg, log_path=log, token=token, seed=seed, on_ready=ready)
+
+
+def _parse_winds(spec: str) -> list[float]:
+    """``"4:24:2"`` (start:stop:step, inclusive) or ``"8,12,16"`` → winds [m/s]."""
+    from windcontrol.errors import ConfigError
+
+    try:
+        if ":" in spec:
+            a, b, c = (float(x) for x in spec.split(":"))
+            if not c > 0:
+                raise ValueError
+            n = int(round((b - a) / c)) + 1
+            return [a + i * c for i in range(max(n, 0))]
+        return [float(x) for x in spec.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(f"--winds: expected start:stop:step (step > 0) or a comma list [m/s], found {spec!r}") \
+            from None
+
+
+@app.command("tune")
+def tune_cmd(
+    turbine: Annotated[str, typer.Option(help="Shipped turbine name or path to a TOML file.")] = "nrel5mw",
+    omega_n: Annotated[float, typer.Option(help="Pitch-loop natural frequency \\[rad/s].")] = 0.6,
+    zeta: Annotated[float, typer.Option(help="Pitch-loop damping ratio \\[-].")] = 0.7,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
+) -> None:
+    """Operating schedule (trim across winds) and pole-placement pitch gains.
+
+    JSON (SI): cp_max, tsr_opt, k_opt_lss, k_opt_hss \\[N m s²/rad²], rated_torque_lss/hss \\[N m], wind_rated \\[m/s],
+    operating (wind, omega_r, pitch, torque_gen, power, region), pitch_schedule of {wind \\[m/s], pitch \\[rad],
+    kp \\[s], ki \\[-]}.
+    """
+    from windcontrol.control.pitch import pole_placement_pi
+    from windcontrol.linear.operating import operating_schedule
+    from windcontrol.models.turbine import load_turbine
+
+    t = load_turbine(turbine)
+    s = operating_schedule(t)
+    g = pole_placement_pi(s, omega_n, zeta)
+    obj = {"turbine": t.name, "cp_max": s.cp_max, "tsr_opt": s.tsr_opt, "k_opt_lss": s.k_opt, "k_opt_hss": s.k_opt_hss,
+           "gearbox_ratio": s.gearbox_ratio, "rated_torque_lss": s.rated_torque, "rated_torque_hss": s.rated_torque_hss,
+           "wind_rated": s.wind_rated, "omega_n": omega_n, "zeta": zeta, "operating": s.to_records(),
+           "pitch_schedule": [{k: r[k] for k in ("wind", "pitch", "kp", "ki")} for r in g.to_records()]}
+    if as_json:
+        _print_json(obj)
+        return
+    head = Table(title=f"{t.name}: region-2 gain and rated point", show_header=False)
+    head.add_column("quantity")
+    head.add_column("value")
+    head.add_row("cp_max / λ_opt", f"{s.cp_max:.4f} / {s.tsr_opt:.3f}")
+    head.add_row("K low-speed / generator side", f"{s.k_opt:.5g} / {s.k_opt_hss:.5g} N m s²/rad²")
+    head.add_row("rated torque low-speed / generator side", f"{s.rated_torque:.5g} / {s.rated_torque_hss:.5g} N m")
+    head.add_row("rated wind of the model", f"{s.wind_rated:.3f} m/s")
+    console.print(head)
+    table = Table(title=f"operating schedule and pitch PI (ωn = {omega_n:g} rad/s, ζ = {zeta:g})")
+    for col in ("wind [m/s]", "region", "rpm", "pitch [deg]", "torque [kN m]", "power [kW]", "kp [s]", "ki [-]"):
+        table.add_column(col, justify="right")
+    for r in s.to_records():
+        kp, ki, _ = g.at(r["wind"]) if r["region"] == "3" else (float("nan"),) * 3
+        table.add_row(f"{r['wind']:g}", r["region"], f"{r['omega_r'] * 60 / (2 * 3.141592653589793):.2f}",
+                      f"{r['pitch'] * 180 / 3.141592653589793:.2f}", f"{r['torque_gen'] / 1e3:.1f}",
+                      f"{r['power'] / 1e3:.0f}", f"{float(kp):.4g}", f"{float(ki):.4g}")
+    console.print(table)
+
+
+@app.command("loads")
+def loads_cmd(
+    turbine: Annotated[str, typer.Option(help="Shipped turbine name or path to a TOML file.")] = "nrel5mw",
+    controller: Annotated[str, typer.Option(help="baseline, pid-opt or lqr.")] = "baseline",
+    winds: Annotated[str, typer.Option(help="Mean winds start:stop:step \\[m/s] (inclusive) or a comma list.")]
+    = "4:24:2",
+    seeds: Annotated[int, typer.Option(help="Turbulence seeds per wind \\[-].")] = 6,
+    duration: Annotated[float, typer.Option(help="Analysed time per run \\[s].")] = 600.0,
+    lead_in: Annotated[float, typer.Option(help="Discarded lead-in per run \\[s].")] = 60.0,
+    v_mean: Annotated[float, typer.Option(help="Annual mean wind of the Weibull law \\[m/s].")] = 8.5,
+    k: Annotated[float, typer.Option(help="Weibull shape \\[-] (2 = Rayleigh).")] = 2.0,
+    gains: Annotated[Path | None, typer.Option(help="JSON gain table for pid-opt (list of {wind, kp, ki, kd}); "
+                                                    "default: a quick optimisation at 14, 18, 22 m/s.")] = None,
+    plot: Annotated[Path | None, typer.Option(help="Write a PNG of DELs and power per wind.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
+) -> None:
+    """Load sweep: DELs (m = 3, 4, 10, per 600 s) and extremes per wind, lifetime DELs and AEP."""
+    from windcontrol.errors import ConfigError
+    from windcontrol.models.turbine import load_turbine
+    from windcontrol.studies.loads import LoadSweepSettings, load_sweep
+
+    t = load_turbine(turbine)
+    wl = _parse_winds(winds)
+    settings = LoadSweepSettings(winds=tuple(wl), seeds=seeds, duration=duration, lead_in=lead_in, v_mean=v_mean, k=k)
+    from windcontrol.linear.operating import check_winds
+
+    check_winds(t, wl, "--winds")
+    if controller == "baseline":
+        from windcontrol.control.baseline import baseline_controller
+
+        ctrl = baseline_controller(t, dt=0.01)
+    elif controller == "pid-opt":
+        from windcontrol.control.pitch import PIDGains, optimize_pid, wind_scheduled_pid
+
+        if gains is not None:
+            try:
+                rows = json.loads(Path(gains).read_text())
+                g = PIDGains(*(np.asarray([r[c] for r in rows], float) for c in ("wind", "kp", "ki", "kd")))
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                raise ConfigError(f"--gains: expected a JSON list of {{wind, kp, ki, kd}}, found an unreadable file "
+                                  f"({exc})") from None
+        else:
+            with err_console.status("optimising the wind-scheduled PID (quick settings) …"):
+                g = optimize_pid(t, [14.0, 18.0, 22.0], seeds=[101, 102], duration=120.0, de_maxiter=3,
+                                 local_maxiter=5, compare_local=False).gains
+        ctrl = wind_scheduled_pid(t, g, dt=0.01)
+    elif controller == "lqr":
+        from windcontrol.control.lqr_mimo import mimo_lqr
+
+        ctrl = mimo_lqr(t, dt=0.01)
+    else:
+        raise ConfigError(f"--controller: expected one of ['baseline', 'pid-opt', 'lqr'], found {controller!r}")
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=err_console, transient=as_json) as prog:
+        task = prog.add_task(f"{t.name} · {controller}: {len(wl)} winds × {seeds} seeds", total=len(wl) * seeds)
+        res = load_sweep(t, ctrl, settings, label=controller,
+                         progress=lambda done, total: prog.update(task, completed=done))
+    if plot is not None:
+        from windcontrol.plotting import plot_load_sweep
+
+        plot_load_sweep(res).savefig(plot, dpi=110)
+    if as_json:
+        _print_json({"turbine": t.name, "controller": controller, "aep_J": res.aep, "aep_MWh": res.aep / 3.6e9,
+                     "lifetime_del": res.lifetime, "extremes": res.extremes, "seconds": res.seconds,
+                     "per_wind": res.per_wind.to_dict(orient="records")})
+        return
+    table = Table(title=f"{t.name} · {controller} · DEL per 600 s (m = 4 tower/shaft, m = 10 blade) [kN m]")
+    for col in ("wind [m/s]", "tower", "blade root", "shaft", "tower max", "rpm max", "power [kW]"):
+        table.add_column(col, justify="right")
+    for _, r in res.per_wind.iterrows():
+        table.add_row(f"{r['wind']:g}", f"{r['DEL_tower_base_m4'] / 1e3:.0f}", f"{r['DEL_blade_root_m10'] / 1e3:.0f}",
+                      f"{r['DEL_shaft_m4'] / 1e3:.0f}", f"{r['tower_base_max'] / 1e3:.0f}",
+                      f"{r['omega_max'] * 60 / (2 * 3.141592653589793):.2f}", f"{r['power_mean'] / 1e3:.0f}")
+    console.print(table)
+    console.print(f"AEP (Weibull mean {v_mean:g} m/s, k = {k:g}): [bold]{res.aep / 3.6e9:.1f} MWh[/bold]; lifetime "
+                  f"DEL tower m=4 {res.lifetime['DEL_tower_base_m4'] / 1e3:.0f} kN m, blade m=10 "
+                  f"{res.lifetime['DEL_blade_root_m10'] / 1e3:.0f} kN m; batch {res.seconds:.1f} s")
 
 
 def main() -> None:

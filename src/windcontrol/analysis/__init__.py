@@ -5,3 +5,8 @@ from windcontrol.analysis.fatigue import Cycles, damage_equivalent_load, lifetim
 
 __all__ = ["Cycles", "rainflow_cycles", "damage_equivalent_load", "lifetime_del", "aep", "weibull_pdf",
            "rayleigh_pdf", "weibull_scale_from_mean"]
+
+from windcontrol.analysis.fatigue import damage_equivalent_load as del_  # noqa: E402
+from windcontrol.analysis.power_curve import power_curve  # noqa: E402
+
+__all__ += ["del_", "power_curve"]

@@ -44,3 +44,34 @@ __all__ = [
     "DesignPoint", "GainSchedule", "ScheduledController", "ScheduledParams", "ScheduleTable", "blend",
     "design_schedule", "interp_table", "pchip_slopes",
 ]
+
+from windcontrol.control.lqr_mimo import MIMOLQR, MIMOLQRSettings, mimo_lqr  # noqa: E402
+from windcontrol.control.pitch import (  # noqa: E402
+    CostWeights,
+    PIDGains,
+    PIDOptimisation,
+    WindScheduledPID,
+    evaluate_pid,
+    optimize_pid,
+    pole_placement_pi,
+    rollout,
+    smooth_del,
+    wind_scheduled_pid,
+)
+from windcontrol.control.supervisor import (  # noqa: E402
+    SupervisedController,
+    SupervisorSettings,
+    supervised,
+    supervisor_trace,
+    transitions_from_result,
+)
+from windcontrol.control.yaw import YawController, YawSettings, yaw_plant, yaw_trace  # noqa: E402
+
+__all__ += [
+    "MIMOLQR", "MIMOLQRSettings", "mimo_lqr",
+    "CostWeights", "PIDGains", "PIDOptimisation", "WindScheduledPID", "evaluate_pid", "optimize_pid",
+    "pole_placement_pi", "rollout", "smooth_del", "wind_scheduled_pid",
+    "SupervisedController", "SupervisorSettings", "supervised", "supervisor_trace", "transitions_from_result",
+    "YawController", "YawSettings", "yaw_plant", "yaw_trace",
+]
+from windcontrol.control import damper  # noqa: E402,F401  (drive-train damper: DampedController, manual_tuning, …)

@@ -213,7 +213,9 @@ def _schedule(p: BaselineParams, beta: Array) -> tuple[Array, Array]:
     s = jnp.clip((beta - p.sched_pitch0) / p.sched_dpitch, 0.0, n - 1.0)
     i = jnp.minimum(jnp.floor(s).astype(jnp.int32), n - 2)
     w = s - i
-    return p.kp[i] + w * (p.kp[i + 1] - p.kp[i]), p.ki[i] + w * (p.ki[i + 1] - p.ki[i])
+    kp = jax.lax.dynamic_slice(p.kp, (i,), (2,))
+    ki = jax.lax.dynamic_slice(p.ki, (i,), (2,))
+    return kp[0] + w * (kp[1] - kp[0]), ki[0] + w * (ki[1] - ki[0])
 
 
 def torque_law(p: BaselineParams, omega: Array, beta_prev: Array) -> Array:

@@ -29,3 +29,7 @@ __all__ += [
     "stability_margin", "state_covariance", "stationary_covariance",
     "BodeData", "LoopSensitivities", "Margins", "bode_data", "loop_sensitivities", "margins", "to_lti",
 ]
+
+from windcontrol.linear.operating import OperatingSchedule, check_winds, operating_schedule, rated_wind  # noqa: E402
+
+__all__ += ["OperatingSchedule", "check_winds", "operating_schedule", "rated_wind"]

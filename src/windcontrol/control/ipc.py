@@ -1,0 +1,471 @@
+"""Cyclic (individual) pitch LQR on an azimuth-periodic reduced model, and the rotor as a wind sensor (SPEC §3, §4.3,
+Bottasso).
+
+Individual-pitch reduced model (assumptions, all documented here)
+-----------------------------------------------------------------
+States ``x = [azimuth ψ, ω, β_1..3, q_1..3, q̇_1..3]``: rigid drive train with constant generator torque (region 3,
+rated torque), first-order pitch actuators ``β̇_i = (β_ci − β_i)/τ_β`` with τ_β = 2ζ/ω_β of the turbine's actuator, one
+flap mode per blade ``m_f q̈_i + c_f q̇_i + k_f q_i = F_i`` (q_i the flap deflection at the aerodynamic centre r_c,
+frequency ``flap_frequency``, modal mass ``flap_mass``). Blade i sits at ψ_i = ψ + 2π(i−1)/3 (ψ = 0: blade 1 up).
+Local wind at r_c (power-law vertical shear α, linear horizontal shear κ, Gaussian tower-shadow dip below the hub)::
+
+    V_i = V [((H + r_c cos ψ_i)/H)^α + κ r_c sin ψ_i / R] · (1 − s exp(−(wrap(ψ_i − π)/w)²)) − q̇_i
+
+Per-blade aerodynamics: each blade carries one third of the rotor's thrust and torque evaluated with the turbine's
+cp/ct table at its own wind and pitch (blade-element momentum collapsed onto one station): ``F_i = ⅓ ½ρπR² c_T(λ_i,
+β_i) V_i²``, ``Q_i = ⅓ ½ρπR³ c_P(λ_i, β_i)/λ_i V_i²``, λ_i = ωR/V_i. Out-of-plane blade-root moment
+``M_i = r_c k_f q_i`` [N m]. Gravity, tilt, edgewise and tower motion are left out.
+
+Gains (u = β* − K(ψ)(x̄ − x̄*), x̄ = x without ψ, linearised about the collective trim in uniform wind V):
+(a) :func:`periodic_lqr` integrates the Riccati differential equation backward over revolutions until its solution
+is periodic; (b) :func:`sampled_lqr` solves the steady Riccati equation at azimuth samples and interpolates the gains;
+(c) :func:`averaged_lqr` solves it once for the matrices averaged over a revolution; :func:`collective_lqr` is the
+collective reference (one pitch command for all blades). :func:`estimate_shear` reconstructs V_s, V_c of
+V(t, ψ) = V_0 + V_s sin ψ + V_c cos ψ from the blade-root moments.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from windcontrol.control.lq import lqr
+from windcontrol.errors import ConfigError, DataError, DesignError
+from windcontrol.linear.operating import operating_schedule
+from windcontrol.models.plant import Plant
+
+__all__ = ["IPCParams", "ipc_plant", "IPCDesign", "PeriodicGainController", "linear_periodic", "periodic_lqr",
+           "sampled_lqr", "averaged_lqr", "collective_lqr", "blade_load_metrics", "estimate_shear",
+           "wind_harmonics", "compare_cyclic", "IPC_WEIGHTS"]
+
+Array = jax.Array
+_TWO_PI = 2.0 * math.pi
+_STATES = ("azimuth", "omega_r", "pitch_1", "pitch_2", "pitch_3", "flap_1", "flap_2", "flap_3", "flap_rate_1",
+           "flap_rate_2", "flap_rate_3")
+_INPUTS = ("pitch_cmd_1", "pitch_cmd_2", "pitch_cmd_3")
+_OUTPUTS = ("omega_r", "root_moment_1", "root_moment_2", "root_moment_3", "wind_blade_1", "wind_blade_2",
+            "wind_blade_3")
+IPC_WEIGHTS = {"omega": 0.05, "moment": 2.0e5, "pitch": math.radians(1.0)}
+
+
+@dataclass(frozen=True)
+class IPCParams:
+    """Parameters of the individual-pitch model (pytree; SI units).
+
+    cp_model; radius R [m]; rho [kg/m³]; inertia J_t + J_g [kg m²]; torque_gen constant generator torque [N m]
+    (low-speed side); pitch_tau [s]; pitch_min, pitch_max [rad]; flap_mass [kg]; flap_stiffness [N/m]; flap_damping
+    [N s/m]; r_c aerodynamic centre [m]; hub_height H [m]; shear α [-]; shear_h κ [-]; shadow depth s [-];
+    shadow_width w [rad].
+    """
+
+    cp_model: Any
+    radius: float
+    rho: float
+    inertia: float
+    torque_gen: float
+    pitch_tau: float
+    pitch_min: float
+    pitch_max: float
+    flap_mass: float
+    flap_stiffness: float
+    flap_damping: float
+    r_c: float
+    hub_height: float
+    shear: float
+    shear_h: float
+    shadow: float
+    shadow_width: float
+
+
+jax.tree_util.register_dataclass(IPCParams, data_fields=list(IPCParams.__dataclass_fields__), meta_fields=[])
+
+
+def _blade_wind(psi_i: Array, v: Array, p: IPCParams) -> Array:
+    z = (p.hub_height + p.r_c * jnp.cos(psi_i)) / p.hub_height
+    dpsi = jnp.mod(psi_i - math.pi + math.pi, _TWO_PI) - math.pi
+    shadow = 1.0 - p.shadow * jnp.exp(-((dpsi / p.shadow_width) ** 2))
+    return v * (z**p.shear + p.shear_h * p.r_c * jnp.sin(psi_i) / p.radius) * shadow
+
+
+def _loads(x: Array, v: Array, p: IPCParams) -> tuple[Array, Array, Array]:
+    psi_i = x[0] + jnp.array([0.0, _TWO_PI / 3, 2 * _TWO_PI / 3])
+    vi = _blade_wind(psi_i, v, p) - x[8:11]
+    lam = x[1] * p.radius / vi
+    beta = x[2:5]
+    cp = jax.vmap(p.cp_model.cp)(lam, beta)
+    ct = jax.vmap(p.cp_model.ct)(lam, beta)
+    q = 0.5 * p.rho * math.pi * p.radius**3 * cp / lam * vi**2 / 3.0
+    f = 0.5 * p.rho * math.pi * p.radius**2 * ct * vi**2 / 3.0
+    return q, f, vi
+
+
+def _ipc_f(x, u, d, p: IPCParams):
+    q, f, _ = _loads(x, d[0], p)
+    dw = (jnp.sum(q) - p.torque_gen) / p.inertia
+    db = (jnp.clip(u, p.pitch_min, p.pitch_max) - x[2:5]) / p.pitch_tau
+    acc = (f - p.flap_damping * x[8:11] - p.flap_stiffness * x[5:8]) / p.flap_mass
+    return jnp.concatenate([x[1:2], dw[None], db, x[8:11], acc])
+
+
+def _ipc_h(x, u, d, p: IPCParams):
+    _, _, vi = _loads(x, d[0], p)
+    return jnp.concatenate([x[1:2], p.r_c * p.flap_stiffness * x[5:8], vi + x[8:11]])
+
+
+def ipc_plant(turbine: Any, *, shear: float = 0.2, shear_h: float = 0.05, shadow: float = 0.1,
+              shadow_width: float = 0.25, flap_frequency: float = 2 * math.pi * 0.7, flap_mass: float = 4000.0,
+              flap_zeta: float = 0.005, r_c_ratio: float = 0.7) -> Plant:
+    """The individual-pitch model of ``turbine`` (see the module docstring) as a :class:`Plant`.
+
+    Parameters
+    ----------
+    turbine : Turbine  with a cp/ct table
+    shear : vertical power-law exponent α [-];  shear_h : horizontal linear shear κ (across the radius) [-]
+    shadow : tower-shadow depth [-];  shadow_width : its azimuthal half-width [rad]
+    flap_frequency : first flap frequency [rad/s];  flap_mass : its modal mass [kg];  flap_zeta : structural damping
+    r_c_ratio : aerodynamic centre / radius [-]
+
+    Raises
+    ------
+    ConfigError
+        Non-finite or out-of-range values (named).
+    """
+    for name, v, lo in (("shear", shear, 0.0), ("shadow", shadow, 0.0), ("flap_zeta", flap_zeta, 0.0)):
+        if not (math.isfinite(v) and v >= lo):
+            raise ConfigError(f"{name}: expected a finite value >= {lo:g} [-], found {v!r}")
+    for name, v in (("shadow_width", shadow_width), ("flap_frequency", flap_frequency), ("flap_mass", flap_mass),
+                    ("r_c_ratio", r_c_ratio)):
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigError(f"{name}: expected a positive finite value, found {v!r}")
+    if not math.isfinite(shear_h) or shadow >= 1.0 or r_c_ratio > 1.0:
+        raise ConfigError(f"shear_h/shadow/r_c_ratio: expected finite κ, depth < 1 and r_c ≤ R, found "
+                          f"{shear_h!r}/{shadow!r}/{r_c_ratio!r}")
+    tp = turbine.params
+    k = flap_mass * flap_frequency**2
+    p = IPCParams(tp.cp_model, tp.radius, tp.rho, tp.J_t + tp.J_g, turbine.rated_torque,
+                  2 * tp.pitch_zeta / tp.pitch_omega, tp.pitch_min, tp.pitch_max, flap_mass, k,
+                  2 * flap_zeta * math.sqrt(k * flap_mass), r_c_ratio * tp.radius, turbine.hub_height, shear, shear_h,
+                  shadow, shadow_width)
+    su = ("rad", "rad/s", "rad", "rad", "rad", "m", "m", "m", "m/s", "m/s", "m/s")
+    return Plant(f"{turbine.name}/ipc", p, _ipc_f, _ipc_h, _STATES, _INPUTS, ("wind",), _OUTPUTS, su,
+                 ("rad",) * 3, ("m/s",), ("rad/s", "N m", "N m", "N m", "m/s", "m/s", "m/s"))
+
+
+# ------------------------------------------------------------------------------------------------------
+# Periodic linearisation and the three gain designs
+# ------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class IPCDesign:
+    """Azimuth-scheduled gains ``K[j]`` (n_psi, 3, 10) [rad per state unit] on ψ_j = 2πj/n_psi, the trim ``x_trim``
+    (10,) and ``u_trim`` (3,) [SI], the rotor speed [rad/s], wind [m/s], the method and its Riccati solutions."""
+
+    K: np.ndarray
+    x_trim: np.ndarray
+    u_trim: np.ndarray
+    omega: float
+    wind: float
+    method: str
+    P: np.ndarray = field(repr=False, default=None)
+    iterations: int = 0
+
+
+@jax.jit
+def _jac_psi(p: IPCParams, xbar: Array, u: Array, v: Array, psis: Array) -> tuple[Array, Array]:
+    def one(psi):
+        f = lambda xb, uu: _ipc_f(jnp.concatenate([psi[None], xb]), uu, v[None], p)[1:]  # noqa: E731
+        return jax.jacfwd(f, argnums=(0, 1))(xbar, u)
+
+    return jax.vmap(one)(psis)
+
+
+def _trim(plant: Plant, turbine: Any, wind: float) -> tuple[np.ndarray, np.ndarray, float]:
+    sch = operating_schedule(turbine, [wind])
+    if sch.region[0] != "3":
+        raise DesignError(f"wind: expected an above-rated wind for the cyclic-pitch model, found {wind:g} m/s "
+                          f"(region {sch.region[0]})")
+    w, beta = float(sch.omega_r[0]), float(sch.pitch[0])
+    p = plant.params
+    uniform = replace(p, shear=0.0, shear_h=0.0, shadow=0.0)
+    x = np.zeros(11)
+    x[1], x[2:5] = w, beta
+    _, f, _ = _loads(jnp.asarray(x), jnp.float64(wind), uniform)
+    x[5:8] = np.asarray(f) / p.flap_stiffness
+    return x[1:], np.full(3, beta), w
+
+
+def linear_periodic(plant: Plant, turbine: Any, wind: float, n_psi: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                                   np.ndarray, float]:
+    """A(ψ_j) (n_psi, 10, 10), B(ψ_j) (n_psi, 10, 3) at ψ_j = 2πj/n_psi about the collective trim, plus the trim
+    state (10,), input (3,) and rotor speed [rad/s]."""
+    xbar, u, w = _trim(plant, turbine, wind)
+    psis = _TWO_PI * np.arange(n_psi) / n_psi
+    A, B = _jac_psi(plant.params, jnp.asarray(xbar), jnp.asarray(u), jnp.float64(wind), jnp.asarray(psis))
+    return np.asarray(A), np.asarray(B), xbar, u, w
+
+
+def _weights(plant: Plant, weights: dict[str, float] | None) -> tuple[np.ndarray, np.ndarray]:
+    w = dict(IPC_WEIGHTS)
+    for k, v in (weights or {}).items():
+        if k not in w:
+            raise ConfigError(f"weights: expected keys among {sorted(w)}, found {k!r}")
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ConfigError(f"weights[{k!r}]: expected a positive finite scale, found {v!r}")
+        w[k] = float(v)
+    kq = plant.params.r_c * plant.params.flap_stiffness
+    q = np.zeros(10)
+    q[0] = w["omega"] ** -2
+    q[4:7] = (kq / w["moment"]) ** 2
+    q[1:4] = 1e-3 * w["pitch"] ** -2
+    return np.diag(q), np.eye(3) * w["pitch"] ** -2
+
+
+def _check_n(n_psi: int, name: str = "n_psi") -> int:
+    if not (isinstance(n_psi, int) and n_psi >= 4):
+        raise ConfigError(f"{name}: expected an integer >= 4 azimuth samples, found {n_psi!r}")
+    return n_psi
+
+
+def averaged_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
+                 n_psi: int = 72) -> IPCDesign:
+    """(c) One steady LQR on A, B averaged over a revolution (gain independent of ψ)."""
+    A, B, xb, u, w = linear_periodic(plant, turbine, wind, _check_n(n_psi))
+    Q, R = _weights(plant, weights)
+    res = lqr(A.mean(0), B.mean(0), Q, R)
+    return IPCDesign(np.repeat(res.K[None], n_psi, axis=0), xb, u, w, float(wind), "averaged", res.S[None])
+
+
+def collective_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
+                   n_psi: int = 72) -> IPCDesign:
+    """Collective reference: an LQR with one pitch command for all blades on the averaged matrices."""
+    A, B, xb, u, w = linear_periodic(plant, turbine, wind, _check_n(n_psi))
+    Q, R = _weights(plant, weights)
+    res = lqr(A.mean(0), B.mean(0) @ np.ones((3, 1)), Q, R[:1, :1] * 3.0)
+    K = np.ones((3, 1)) @ res.K
+    return IPCDesign(np.repeat(K[None], n_psi, axis=0), xb, u, w, float(wind), "collective", res.S[None])
+
+
+def sampled_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
+                n_samples: int = 12, n_psi: int = 72) -> IPCDesign:
+    """(b) Steady LQR at ``n_samples`` azimuths ψ_i, gains interpolated linearly (periodically) onto ``n_psi``."""
+    _check_n(n_samples, "n_samples")
+    A, B, xb, u, w = linear_periodic(plant, turbine, wind, n_samples)
+    Q, R = _weights(plant, weights)
+    Ks, Ss = [], []
+    for i in range(n_samples):
+        res = lqr(A[i], B[i], Q, R)
+        Ks.append(res.K)
+        Ss.append(res.S)
+    Ks = np.array(Ks)
+    s = np.arange(_check_n(n_psi)) * n_samples / n_psi
+    i0 = np.floor(s).astype(int) % n_samples
+    a = (s - np.floor(s))[:, None, None]
+    K = Ks[i0] * (1 - a) + Ks[(i0 + 1) % n_samples] * a
+    return IPCDesign(K, xb, u, w, float(wind), "sampled", np.array(Ss))
+
+
+def periodic_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
+                 n_psi: int = 72, substeps: int = 4, tol: float = 1e-8, max_revolutions: int = 200) -> IPCDesign:
+    """(a) Integrate −Ṗ = AᵀP + PA − PBR⁻¹BᵀP + Q backward in time (ψ = Ω t) by RK4 until P(ψ) is periodic.
+
+    Parameters
+    ----------
+    n_psi : azimuth samples of the gain table [-];  substeps : RK4 steps between samples [-]
+    tol : convergence on max|P(0) − P(0 one revolution later)| / max|P| [-];  max_revolutions : [-]
+
+    Raises
+    ------
+    DesignError
+        No periodic solution within ``max_revolutions``.
+    """
+    n_fine = _check_n(n_psi) * 2 * substeps
+    A, B, xb, u, w = linear_periodic(plant, turbine, wind, n_fine)
+    Q, R = _weights(plant, weights)
+    Ri = np.linalg.inv(R)
+    BRB = np.einsum("kij,jl,kml->kim", B, Ri, B)
+    h = (_TWO_PI / w) / (n_psi * substeps)  # time per RK4 step [s]
+
+    def rhs(P, k):  # dP/d(−t)
+        return A[k].T @ P + P @ A[k] - P @ BRB[k] @ P + Q
+
+    P = averaged_lqr(plant, turbine, wind, weights=weights, n_psi=4).P[0]
+    Ps = np.zeros((n_psi, 10, 10))
+    for rev in range(1, max_revolutions + 1):
+        P_start = P.copy()
+        for j in range(n_psi * substeps, 0, -1):  # backward from ψ = 2π to 0; fine index 2j ~ ψ at step j
+            k1 = rhs(P, (2 * j) % n_fine)
+            k2 = rhs(P + 0.5 * h * k1, 2 * j - 1)
+            k3 = rhs(P + 0.5 * h * k2, 2 * j - 1)
+            k4 = rhs(P + h * k3, 2 * j - 2)
+            P = P + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+            P = 0.5 * (P + P.T)
+            if (j - 1) % substeps == 0:
+                Ps[(j - 1) // substeps] = P
+        if not np.all(np.isfinite(P)):
+            raise DesignError("periodic_lqr: the Riccati differential equation diverged")
+        if np.max(np.abs(P - P_start)) <= tol * np.max(np.abs(P)):
+            break
+    else:
+        raise DesignError(f"periodic_lqr: expected a periodic Riccati solution within {max_revolutions} revolutions, "
+                          f"found a change of {np.max(np.abs(P - P_start)) / np.max(np.abs(P)):.3g}")
+    Bs = B[:: 2 * substeps]
+    K = np.einsum("ij,kmj,kml->kil", Ri, Bs, Ps)
+    return IPCDesign(K, xb, u, w, float(wind), "periodic", Ps, rev)
+
+
+# ------------------------------------------------------------------------------------------------------
+# Controller
+# ------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class PeriodicGainController:
+    """u = β* − K(ψ)(x̄ − x̄*) with K interpolated on the azimuth grid (DiscreteController protocol), clipped to the
+    pitch limits and rate-limited. Measures all model states (full-state feedback)."""
+
+    dt: float
+    params: tuple[Array, Array, Array, Array]  # K table, x trim, u trim, (pitch_min, pitch_max, rate)
+    design: IPCDesign = field(repr=False)
+    measurement_names: tuple[str, ...] = _STATES
+    command_names: tuple[str, ...] = _INPUTS
+
+    @classmethod
+    def from_design(cls, design: IPCDesign, plant: Plant, dt: float = 0.01, rate_max: float = math.radians(10.0)
+                    ) -> PeriodicGainController:
+        """Wrap a design; ``dt`` [s], pitch ``rate_max`` [rad/s]."""
+        if not (math.isfinite(dt) and dt > 0):
+            raise ConfigError(f"dt: expected a positive sample time [s], found {dt!r}")
+        p = plant.params
+        lim = jnp.array([p.pitch_min, p.pitch_max, rate_max])
+        return cls(float(dt), (jnp.asarray(design.K), jnp.asarray(design.x_trim), jnp.asarray(design.u_trim), lim),
+                   design)
+
+    @property
+    def description(self) -> str:
+        return f"{self.design.method} pitch LQR (dt = {self.dt:g} s)"
+
+    def init(self, params: Any) -> tuple[Array, Array]:
+        return params[2], jnp.zeros(())
+
+    def step(self, params: Any, state: Any, measurement: Array, t: Array) -> tuple[Any, Array]:
+        K, xs, us, lim = params
+        n = K.shape[0]
+        s = jnp.mod(measurement[0], _TWO_PI) * n / _TWO_PI
+        i = jnp.floor(s).astype(jnp.int32) % n
+        a = s - jnp.floor(s)
+        Kp = K[i] * (1 - a) + K[(i + 1) % n] * a
+        u = jnp.clip(us - Kp @ (measurement[1:] - xs), lim[0], lim[1])
+        u_prev = jnp.where(state[1] > 0, state[0], u)
+        u = u_prev + jnp.clip(u - u_prev, -lim[2] * self.dt, lim[2] * self.dt)
+        return (u, jnp.ones(())), u
+
+    def initial_plant_state(self, plant: Plant, wind: float) -> tuple[np.ndarray, np.ndarray]:
+        """The design trim (ψ = 0)."""
+        return np.concatenate([[0.0], self.design.x_trim]), self.design.u_trim.copy()
+
+
+# ------------------------------------------------------------------------------------------------------
+# Metrics, the rotor as a sensor, comparison
+# ------------------------------------------------------------------------------------------------------
+def blade_load_metrics(result: Any, t_from: float) -> dict[str, float]:
+    """1P and total peak-to-peak of the out-of-plane root moments [N m] and pitch duty (mean |β̇|) [rad/s] for
+    ``t ≥ t_from`` [s] (averaged over the blades)."""
+    sel = np.asarray(result.time) >= t_from
+    psi = np.asarray(result["azimuth"])[sel]
+    dt = float(np.diff(result.time[:2])[0])
+    p2p, amp1, duty = [], [], []
+    for i in range(3):
+        m = np.asarray(result[f"root_moment_{i + 1}"])[sel]
+        psi_i = psi + _TWO_PI * i / 3
+        c = 2.0 * np.mean((m - m.mean()) * np.exp(-1j * psi_i))
+        amp1.append(2.0 * abs(c))
+        p2p.append(float(m.max() - m.min()))
+        duty.append(float(np.mean(np.abs(np.diff(np.asarray(result[f"pitch_{i + 1}"])[sel]))) / dt))
+    return {"p2p_1p": float(np.mean(amp1)), "p2p": float(np.mean(p2p)), "pitch_duty": float(np.mean(duty))}
+
+
+def wind_harmonics(plant: Plant, wind: float, n: int = 3600) -> tuple[float, float, float]:
+    """V_0, V_s, V_c [m/s]: the mean and the 1P Fourier coefficients of the blade-local wind V(ψ) of the model."""
+    psi = _TWO_PI * np.arange(n) / n
+    v = np.asarray(jax.vmap(lambda s: _blade_wind(s, jnp.float64(wind), plant.params))(jnp.asarray(psi)))
+    return float(v.mean()), float(2 * np.mean(v * np.sin(psi))), float(2 * np.mean(v * np.cos(psi)))
+
+
+def estimate_shear(result: Any, plant: Plant, turbine: Any, wind: float, t_from: float) -> tuple[float, float]:
+    """The rotor as a sensor: V_s, V_c [m/s] from the blade-root moments (and the pitch angles).
+
+    The multi-blade (Coleman) transform of the root moments, ``(2/3) Σ_i M_i e^{−jψ_i}``, averaged over ``t ≥
+    t_from``, is the 1P phasor of the moment response; removing the measured pitch's contribution and dividing by
+    the frequency response G(jΩ) of one blade's linearised flap dynamics from its local wind to its root moment
+    (with aerodynamic damping, from ``jax.jacfwd`` of the model) gives the wind phasor ``V_c − j V_s``.
+
+    Raises
+    ------
+    DataError
+        Fewer than one revolution after ``t_from``.
+    """
+    sel = np.asarray(result.time) >= t_from
+    psi = np.asarray(result["azimuth"])[sel]
+    if psi.size < 2 or psi[-1] - psi[0] < _TWO_PI:
+        raise DataError(f"t_from: expected at least one revolution of data after {t_from:g} s, found "
+                        f"{(psi[-1] - psi[0]) if psi.size else 0.0:.3g} rad")
+    A, B, xb, u, w = linear_periodic(replace(plant, params=replace(plant.params, shear=0.0, shear_h=0.0,
+                                                                      shadow=0.0)), turbine, wind, 4)
+    # one blade: states (q, q̇) driven by its wind (through the q̇ column, since V_eff = V − q̇) and its pitch
+    Ab = A[0][np.ix_([4, 7], [4, 7])]
+    g_v = -A[0][7, 7] - plant.params.flap_damping / plant.params.flap_mass  # ∂q̈/∂V = −∂q̈/∂q̇ (aero part)
+    g_b = A[0][7, 1]  # ∂q̈/∂β_1
+    kq = plant.params.r_c * plant.params.flap_stiffness
+    H = kq * np.linalg.solve(1j * w * np.eye(2) - Ab, np.array([0.0, 1.0]))[0]  # M per unit q̈ forcing
+    phasor_m, phasor_b = 0j, 0j
+    for i in range(3):
+        e = np.exp(-1j * (psi + _TWO_PI * i / 3))
+        phasor_m += np.mean(np.asarray(result[f"root_moment_{i + 1}"])[sel] * e)
+        phasor_b += np.mean(np.asarray(result[f"pitch_{i + 1}"])[sel] * e)
+    phasor_m *= 2.0 / 3.0
+    phasor_b *= 2.0 / 3.0
+    v_ph = (phasor_m / H - g_b * phasor_b) / g_v
+    return float(-v_ph.imag), float(v_ph.real)
+
+
+def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, dt: float = 0.01,
+                   weights: dict[str, float] | None = None, n_psi: int = 72, plant: Plant | None = None
+                   ) -> dict[str, Any]:
+    """Collective vs cyclic (a) periodic, (b) sampled, (c) averaged LQR in steady sheared wind with tower shadow.
+
+    Returns
+    -------
+    dict: ``metrics`` {method: blade_load_metrics over the second half, plus ``lq_cost``: the mean of the design's
+    quadratic criterion (speed, root-moment and pitch deviations from trim, normalised) [-]}, ``results`` {method: SimResult},
+    ``designs``, ``shear_true`` (V_s, V_c) [m/s] and ``shear_estimate`` (from the collective run) [m/s].
+    """
+    from windcontrol.sim import simulate
+
+    plant = plant or ipc_plant(turbine)
+    designs = {"collective": collective_lqr(plant, turbine, wind, weights=weights, n_psi=n_psi),
+               "periodic": periodic_lqr(plant, turbine, wind, weights=weights, n_psi=n_psi),
+               "sampled": sampled_lqr(plant, turbine, wind, weights=weights, n_psi=n_psi),
+               "averaged": averaged_lqr(plant, turbine, wind, weights=weights, n_psi=n_psi)}
+    results, metrics = {}, {}
+    ctrls = {k: PeriodicGainController.from_design(d, plant, dt) for k, d in designs.items()}
+    x0, u0 = ctrls["collective"].initial_plant_state(plant, wind)
+    log = ["azimuth", "omega_r", "pitch_1", "pitch_2", "pitch_3", "root_moment_1", "root_moment_2", "root_moment_3"]
+    w = dict(IPC_WEIGHTS, **(weights or {}))
+    kq = plant.params.r_c * plant.params.flap_stiffness
+    xs = designs["collective"].x_trim
+    for k, c in ctrls.items():
+        r = simulate(plant, c, wind, duration=duration, dt_plant=dt, x0=x0, u0=u0, log=log)
+        results[k] = r
+        metrics[k] = blade_load_metrics(r, 0.5 * duration)
+        sel = r.time >= 0.5 * duration
+        j = ((r["omega_r"][sel] - xs[0]) / w["omega"]) ** 2
+        for i in range(3):
+            j = j + ((r[f"root_moment_{i + 1}"][sel] - kq * xs[4 + i]) / w["moment"]) ** 2
+            j = j + ((r[f"pitch_{i + 1}"][sel] - xs[1 + i]) / w["pitch"]) ** 2
+        metrics[k]["lq_cost"] = float(np.mean(j))
+    _, vs, vc = wind_harmonics(plant, wind)
+    est = estimate_shear(results["collective"], plant, turbine, wind, 0.5 * duration)
+    return {"metrics": metrics, "results": results, "designs": designs, "shear_true": (vs, vc),
+            "shear_estimate": est}

@@ -1,0 +1,98 @@
+// windcontrol emulator page: cq–λ curve with the operating point (red), time series, wind control, e-stop.
+"use strict";
+const qs = new URLSearchParams(location.search);
+const token = qs.get("token");
+const tq = token ? ("?token=" + encodeURIComponent(token)) : "";
+const $ = (id) => document.getElementById(id);
+const N = 600;
+let ws = null, lastMsg = 0, lastPlot = 0, windMax = 20;
+const series = { t: [], omega: [], qa: [], qc: [], qg: [], p: [] };
+
+function layout(title, ytitle) {
+  return { title: { text: title, font: { size: 13 } }, margin: { l: 50, r: 10, t: 30, b: 35 },
+           xaxis: { title: { text: "t [s]" } }, yaxis: { title: { text: ytitle } }, showlegend: true,
+           legend: { orientation: "h", y: -0.25 } };
+}
+
+async function init() {
+  const curve = await (await fetch("/api/curve" + tq)).json();
+  windMax = curve.wind_max;
+  for (const el of [$("wind-slider"), $("wind-number")]) { el.max = windMax; }
+  Plotly.newPlot("curve", [
+    { x: curve.tsr, y: curve.cq, mode: "lines", name: "cq(λ)", line: { color: "#1f77b4" } },
+    { x: [0], y: [0], mode: "markers", name: "operating point", marker: { color: "red", size: 12 } },
+  ], Object.assign(layout("cq–λ", "cq [-]"), { xaxis: { title: { text: "λ [-]" } } }), { staticPlot: false });
+  Plotly.newPlot("speed", [{ x: [], y: [], mode: "lines", name: "ω [rad/s]" }], layout("rotor speed", "ω [rad/s]"));
+  Plotly.newPlot("torque", [
+    { x: [], y: [], mode: "lines", name: "aero" }, { x: [], y: [], mode: "lines", name: "commanded" },
+    { x: [], y: [], mode: "lines", name: "measured gen" }], layout("torque", "Q [N m]"));
+  Plotly.newPlot("power", [{ x: [], y: [], mode: "lines", name: "P [W]" }], layout("electrical power", "P [W]"));
+  connect();
+  setInterval(watchdog, 200);
+}
+
+function connect() {
+  const proto = location.protocol === "https:" ? "wss://" : "ws://";
+  ws = new WebSocket(proto + location.host + "/ws" + tq);
+  ws.onmessage = (ev) => { lastMsg = Date.now(); onMessage(JSON.parse(ev.data)); };
+  ws.onclose = () => { setLoop(false, "DASHBOARD DISCONNECTED"); setTimeout(connect, 1000); };
+}
+
+function watchdog() { if (Date.now() - lastMsg > 1000) { setLoop(false, "NO DATA"); } }
+
+function setLoop(alive, text) {
+  const el = $("loop-status");
+  el.textContent = text || (alive ? "LOOP ALIVE" : "LOOP DEAD");
+  el.className = "badge " + (alive ? "alive" : "dead");
+}
+
+function push(arr, v) { arr.push(v); if (arr.length > N) { arr.shift(); } }
+
+function onMessage(m) {
+  if (m.type === "error") { $("message").textContent = m.message; return; }
+  if (m.type !== "status") { return; }
+  setLoop(m.alive);
+  $("pid-value").textContent = m.loop_pid === null ? "–" : m.loop_pid;
+  const s = m.sample;
+  if (!s) { return; }
+  const tr = $("trip-status");
+  tr.textContent = s.tripped ? ("TRIPPED: " + s.trip_cause) : "OK";
+  tr.className = "badge " + (s.tripped ? "trip" : "ok");
+  tr.title = s.trip_message || "";
+  $("wind-value").textContent = s.wind.toFixed(2);
+  $("omega-value").textContent = s.omega.toFixed(2);
+  $("tsr-value").textContent = s.tsr.toFixed(3);
+  $("power-value").textContent = s.power.toFixed(1);
+  $("late-value").textContent = (s.lateness * 1e3).toFixed(2);
+  $("overrun-value").textContent = s.overruns;
+  const c = s.comm_errors || {};
+  $("comm-value").textContent = (c.drive_timeouts || 0) + " / " + (c.drive_checksum_errors || 0);
+  if (!m.alive) { return; }
+  push(series.t, s.t); push(series.omega, s.omega); push(series.qa, s.torque_aero);
+  push(series.qc, s.torque_cmd); push(series.qg, s.torque_gen); push(series.p, s.power);
+  Plotly.restyle("curve", { x: [[s.tsr]], y: [[s.cq]] }, [1]);
+  Plotly.restyle("speed", { x: [series.t], y: [series.omega] }, [0]);
+  Plotly.restyle("torque", { x: [series.t, series.t, series.t], y: [series.qa, series.qc, series.qg] }, [0, 1, 2]);
+  Plotly.restyle("power", { x: [series.t], y: [series.p] }, [0]);
+}
+
+function send(cmd) {
+  if (ws && ws.readyState === WebSocket.OPEN) { ws.send(JSON.stringify(cmd)); $("message").textContent = ""; }
+  else { $("message").textContent = "not connected"; }
+}
+
+function setWind(v) {
+  const w = Number(v);
+  if (!Number.isFinite(w) || w < 0 || w > windMax) {
+    $("message").textContent = "wind: expected 0–" + windMax + " m/s, found " + v; return;
+  }
+  $("wind-slider").value = w; $("wind-number").value = w;
+  send({ cmd: "wind", value: w });
+}
+
+$("wind-slider").addEventListener("change", (e) => setWind(e.target.value));
+$("wind-number").addEventListener("change", (e) => setWind(e.target.value));
+$("wind-set").addEventListener("click", () => setWind($("wind-number").value));
+$("estop").addEventListener("click", () => send({ cmd: "estop" }));
+$("reset").addEventListener("click", () => send({ cmd: "reset" }));
+init();

@@ -1,0 +1,533 @@
+"""The real-time emulation loop (SPEC §6): one process, absolute-deadline scheduling, one tick per period.
+
+Each tick: read shaft speed (drive) and RMS voltage/current (meters) → λ = ωR/U → cq (tabulated once from the
+turbine's cp model) → Q_aero = ½ρπR³ cq U² → inertia emulation Q_req = Q_aero − (J_turbine − J_rig)·dω/dt →
+active compensation (PI on Q_req − measured shaft torque, where the measured torque is the generator torque
+from V, I and ω through the PMSG model plus J_rig·dω/dt, i.e. the source's steady-state measure extended to
+transients) → stiction kick → limits → write the torque reference. Safety trips latch the reference at zero.
+
+The loop never blocks on its observers: telemetry leaves as UDP datagrams to 127.0.0.1 (dropped when nobody
+reads), commands arrive on the same non-blocking socket, and the log is a line-buffered CSV (a kill -9 loses at
+most the line being written).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+import multiprocessing
+import os
+import signal
+import socket
+import threading
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from windcontrol.emulator.compensation import (
+    CompensationPI,
+    FilteredDerivative,
+    StictionKick,
+    TorqueLimiter,
+    generator_torque_measured,
+)
+from windcontrol.emulator.devices.base import Drive, Meter
+from windcontrol.emulator.safety import SafetyLimits, SafetyMonitor
+from windcontrol.errors import ConfigError, DeviceError, SafetyTrip
+from windcontrol.models.generator import PmsgCircuit
+
+__all__ = ["EmulatorConfig", "CqCurve", "Emulator", "LoopStats", "LoopProcessSpec", "run_emulator_process",
+           "build_emulator", "start_emulator_process", "LOG_SIGNALS"]
+
+log = logging.getLogger(__name__)
+
+#: columns of the CSV log, in order
+LOG_SIGNALS: tuple[str, ...] = ("t", "wind", "omega", "tsr", "cq", "cp", "torque_aero", "torque_req", "torque_cmd",
+                                "torque_gen", "voltage", "current", "power", "dwdt", "pi", "kick", "lateness",
+                                "tripped", "trip_cause")
+
+
+@dataclass(frozen=True)
+class EmulatorConfig:
+    """Settings of the loop (SI units).
+
+    Attributes
+    ----------
+    period : loop period [s] (0.001–1; 100 Hz default)
+    wind : initial wind speed [m/s];  wind_max : largest accepted wind [m/s] (default: the turbine's cut-out)
+    pitch : blade pitch [rad]
+    inertia_emulation, compensation, accel_in_measured : switches (see the module docstring)
+    kp [-], ki [1/s], pi_limit [N m] : compensation PI
+    derivative_tau : time constant of the filtered speed derivative [s]
+    torque_min, torque_max [N m], slew [N m/s] : command limits
+    kick_torque [N m], kick_duration [s], standstill [rad/s] : static-friction kick
+    overspeed [rad/s], overtorque [N m], comm_fail_limit [-] : safety
+    meter_stale_limit : periods a meter may fail before the PI freezes [-]
+    io_timeout : reply deadline of one device exchange [s] (default 0.4 period, ≤ 20 ms);  retries [-]
+    telemetry_every : send a datagram every n ticks [-]
+    """
+
+    period: float = 0.01
+    wind: float = 9.0
+    wind_max: float | None = None
+    pitch: float = 0.0
+    inertia_emulation: bool = True
+    compensation: bool = True
+    accel_in_measured: bool = True
+    kp: float = 0.2
+    ki: float = 20.0
+    pi_limit: float = 5.0
+    derivative_tau: float = 0.04
+    torque_min: float = -5.0
+    torque_max: float = 15.0
+    slew: float = 300.0
+    kick_torque: float = 4.0
+    kick_duration: float = 0.3
+    standstill: float = 0.5
+    overspeed: float = 100.0
+    overtorque: float = 12.0
+    comm_fail_limit: int = 3
+    meter_stale_limit: int = 5
+    io_timeout: float | None = None
+    retries: int = 1
+    telemetry_every: int = 1
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.period, float | int) and 0.001 <= self.period <= 1.0):
+            raise ConfigError(f"period: expected 0.001–1 s (1 kHz–1 Hz), found {self.period!r}")
+        for name in ("derivative_tau", "slew", "kick_duration", "standstill"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"{name}: expected a positive finite number, found {v!r}")
+        if self.io_timeout is not None and not 0 < self.io_timeout <= 1:
+            raise ConfigError(f"io_timeout: expected 0–1 s, found {self.io_timeout!r}")
+        for name in ("telemetry_every", "meter_stale_limit"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                raise ConfigError(f"{name}: expected an integer ≥ 1, found {getattr(self, name)!r}")
+
+    @property
+    def timeout(self) -> float:
+        """Reply deadline of one exchange [s]."""
+        return self.io_timeout if self.io_timeout is not None else min(0.4 * self.period, 0.02)
+
+    def limits(self) -> SafetyLimits:
+        return SafetyLimits(self.overspeed, self.overtorque, self.comm_fail_limit)
+
+
+class CqCurve:
+    """cq(λ) of a turbine tabulated once on a fine uniform grid (linear interpolation, held at the ends).
+
+    The cp model is evaluated through :func:`windcontrol.models.aero.cq`. The grid runs from 0 to 1.2 × the
+    runaway tip-speed ratio (where cq falls to zero); a cp *table* that ends while cq is still positive cannot
+    cover the λ the rotor can reach and is refused.
+
+    Parameters
+    ----------
+    turbine : windcontrol.models.turbine.Turbine
+    pitch : float  blade pitch [rad]
+    step : float   grid step in λ [-]
+    """
+
+    def __init__(self, turbine: object, pitch: float = 0.0, step: float = 0.005) -> None:
+        import jax
+        import jax.numpy as jnp
+
+        from windcontrol.models import aero
+
+        model = turbine.cp_model
+        upper = float(model.tsr[-1]) if hasattr(model, "tsr") else 30.0
+        probe = np.linspace(step, upper, max(int(upper / step), 10))
+        cq_probe = np.asarray(jax.vmap(lambda lam: aero.cq(model, lam, pitch))(jnp.asarray(probe)))
+        peak = int(np.argmax(cq_probe))
+        after = np.nonzero(cq_probe[peak:] <= 0.0)[0]
+        if after.size == 0:
+            raise ConfigError(f"{turbine.source}: cq table: expected it to cover the reachable tip-speed ratios "
+                              f"up to the runaway point (cq ≤ 0), found cq = {cq_probe[-1]:.4g} > 0 at its end "
+                              f"λ = {upper:g}; extend the table beyond λ = {upper:g}")
+        self.tsr_runaway = float(probe[peak + after[0]])
+        self.tsr = np.arange(0.0, 1.2 * self.tsr_runaway + step, step)
+        self.cq = np.asarray(jax.vmap(lambda lam: aero.cq(model, lam, pitch))(jnp.asarray(self.tsr)))
+        self.cp = self.cq * self.tsr
+        self.radius = float(turbine.radius)
+        self.rho = float(turbine.rho)
+        self.k = 0.5 * self.rho * math.pi * self.radius**3
+        self._x0, self._dx, self._n = 0.0, step, self.tsr.size
+
+    def __call__(self, tsr: float) -> float:
+        """cq at ``tsr`` [-] (plain float, a few µs)."""
+        u = (tsr - self._x0) / self._dx
+        if u <= 0:
+            return float(self.cq[0])
+        i = int(u)
+        if i >= self._n - 1:
+            return float(self.cq[-1])
+        w = u - i
+        return float(self.cq[i] * (1.0 - w) + self.cq[i + 1] * w)
+
+    def curve(self) -> dict[str, list[float]]:
+        """The curve for display, thinned to ≤ 400 points: {'tsr', 'cq', 'cp'}."""
+        s = max(1, self._n // 400)
+        return {"tsr": self.tsr[::s].tolist(), "cq": self.cq[::s].tolist(), "cp": self.cp[::s].tolist()}
+
+
+@dataclass
+class LoopStats:
+    """Timing and error statistics of a run (period errors and lateness in [s])."""
+
+    period: float
+    ticks: int = 0
+    overruns: int = 0
+    starts: list[float] = field(default_factory=list, repr=False)
+    lateness: list[float] = field(default_factory=list, repr=False)
+
+    def summary(self) -> dict[str, float]:
+        """mean/p50/p99/max of |period − nominal| and of lateness after the deadline [s], plus counts."""
+        st = np.diff(np.asarray(self.starts)) if len(self.starts) > 1 else np.zeros(1)
+        err = np.abs(st - self.period)
+        late = np.asarray(self.lateness) if self.lateness else np.zeros(1)
+        return {"ticks": self.ticks, "overruns": self.overruns, "period_mean": float(st.mean()),
+                "period_err_mean": float(err.mean()), "period_err_p50": float(np.percentile(err, 50)),
+                "period_err_p99": float(np.percentile(err, 99)), "period_err_max": float(err.max()),
+                "late_p99": float(np.percentile(late, 99)), "late_max": float(late.max())}
+
+
+class Emulator:
+    """The turbine emulator on a drive and two meters.
+
+    Parameters
+    ----------
+    turbine : windcontrol.models.turbine.Turbine   the emulated turbine (cp model, R, ρ, J_t; J_rig from its rig)
+    drive : Drive;  current_meter, voltage_meter : Meter (RMS phase current [A], line-to-line voltage [V])
+    config : EmulatorConfig
+    log_path : path of the CSV log (appended, line-buffered), optional
+    telemetry : (host, port) to send datagrams to, optional
+    """
+
+    def __init__(self, turbine: object, drive: Drive, current_meter: Meter | None, voltage_meter: Meter | None,
+                 config: EmulatorConfig, *, log_path: Path | None = None,
+                 telemetry: tuple[str, int] | None = None) -> None:
+        self.turbine = turbine
+        self.config = config
+        self.drive, self.current_meter, self.voltage_meter = drive, current_meter, voltage_meter
+        op = turbine.spec.operation
+        self.wind_max = config.wind_max if config.wind_max is not None else float(op.wind_cut_out)
+        self.cut_in = float(op.wind_cut_in)
+        self._check_wind(config.wind)
+        self.wind = float(config.wind)
+        self.curve = CqCurve(turbine, config.pitch)
+        g = turbine.spec.generator
+        self.circuit = PmsgCircuit(k_e=g.k_e, R_g=g.R_g, L=g.L, pole_pairs=g.pole_pairs)
+        self.J_turbine = float(turbine.params.J_t)
+        self.J_rig = float(turbine.spec.rig.J_rig)
+        self.deriv = FilteredDerivative(config.derivative_tau)
+        self.pi = CompensationPI(config.kp, config.ki, config.pi_limit)
+        self.kick = StictionKick(config.kick_torque, config.kick_duration, config.standstill)
+        self.limiter = TorqueLimiter(config.torque_min, config.torque_max, config.slew)
+        self.safety = SafetyMonitor(config.limits())
+        self.stats = LoopStats(config.period)
+        self.omega = 0.0
+        self.voltage = self.current = 0.0
+        self.meter_age = 10**9
+        self.meter_errors = 0
+        self.stop_requested = False
+        self._t_last: float | None = None
+        self._t0: float | None = None
+        self.last: dict[str, float | str] = {}
+        self._log_file = None
+        self._log = None
+        if log_path is not None:
+            fresh = not Path(log_path).exists() or Path(log_path).stat().st_size == 0
+            self._log_file = open(log_path, "a", buffering=1, newline="")  # noqa: SIM115  (closed in close())
+            self._log = csv.writer(self._log_file)
+            if fresh:
+                self._log.writerow(LOG_SIGNALS)
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind(("127.0.0.1", 0))
+        self._sock.setblocking(False)
+        self.telemetry = telemetry
+        self.telemetry_dropped = 0
+        self._seq = 0
+
+    @property
+    def command_address(self) -> tuple[str, int]:
+        """(host, port) where the loop accepts JSON command datagrams."""
+        return self._sock.getsockname()
+
+    def _check_wind(self, wind: object) -> float:
+        if not isinstance(wind, int | float) or isinstance(wind, bool) or not 0.0 <= wind <= self.wind_max:
+            raise ConfigError(f"wind: expected a number in 0–{self.wind_max:g} m/s, found {wind!r}")
+        return float(wind)
+
+    # -- operator commands ---------------------------------------------------------------------------
+    def set_wind(self, wind: float) -> None:
+        """New wind speed [m/s] (validated; a bad value leaves the loop unchanged)."""
+        self.wind = self._check_wind(wind)
+
+    def estop(self, source: str = "operator") -> None:
+        """Latch an e-stop trip (torque reference 0)."""
+        try:
+            self.safety.estop(self._now(), source)
+        except SafetyTrip:
+            self.limiter.last = 0.0
+
+    def reset_trip(self) -> None:
+        """Clear a latched trip (refused while its cause persists); PI and kick restart."""
+        self.safety.reset(self.omega)
+        self.pi.integral = 0.0
+
+    def handle_command(self, msg: dict) -> dict:
+        """Apply one command {'cmd': 'wind'|'estop'|'reset'|'stop', 'value': …}; returns the answer."""
+        cmd = msg.get("cmd") if isinstance(msg, dict) else None
+        try:
+            if cmd == "wind":
+                self.set_wind(msg.get("value"))
+            elif cmd == "estop":
+                self.estop(str(msg.get("source", "dashboard")))
+            elif cmd == "reset":
+                self.reset_trip()
+            elif cmd == "stop":
+                self.stop_requested = True
+            else:
+                raise ConfigError(f"command: expected cmd in ['wind', 'estop', 'reset', 'stop'], found {cmd!r}")
+        except ConfigError as exc:
+            return {"type": "error", "cmd": cmd, "message": str(exc)}
+        return {"type": "ack", "cmd": cmd, "wind": self.wind}
+
+    def _poll_commands(self) -> None:
+        for _ in range(8):
+            try:
+                data, addr = self._sock.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as exc:  # e.g. ICMP port unreachable reported on the socket
+                log.debug("command socket: %s", exc)
+                continue
+            try:
+                msg = json.loads(data)
+            except ValueError:
+                msg = None
+            answer = self.handle_command(msg) if msg is not None else \
+                {"type": "error", "message": f"command: expected a JSON object, found {data[:40]!r}"}
+            self._send(answer, addr)
+
+    def _send(self, obj: dict, addr: tuple[str, int] | None) -> None:
+        if addr is None:
+            return
+        try:
+            self._sock.sendto(json.dumps(obj).encode(), addr)
+        except OSError:
+            self.telemetry_dropped += 1
+
+    def _now(self) -> float:
+        return 0.0 if self._t0 is None else time.monotonic() - self._t0
+
+    # -- the tick ------------------------------------------------------------------------------------
+    def setup(self) -> None:
+        """Set up the drive (torque mode) and the meters; a failure here is a DeviceError (nothing runs yet)."""
+        self.drive.setup()
+        for m in (self.current_meter, self.voltage_meter):
+            if m is not None:
+                m.setup()
+        self.drive.write_torque(0.0)
+
+    def _read_meters(self) -> bool:
+        if self.current_meter is None or self.voltage_meter is None:
+            return False
+        try:
+            cur, volt = self.current_meter.read(), self.voltage_meter.read()
+        except DeviceError as exc:
+            self.meter_errors += 1
+            self.meter_age += 1
+            log.debug("meter: %s", exc)
+            return False
+        self.current, self.voltage, self.meter_age = cur, volt, 0
+        return True
+
+    def tick(self, now: float) -> dict[str, float | str]:
+        """One loop step at monotonic time ``now`` [s]; returns the logged sample."""
+        cfg = self.config
+        if self._t0 is None:
+            self._t0 = now
+        t = now - self._t0
+        dt = cfg.period if self._t_last is None else now - self._t_last
+        self._t_last = now
+        error = ""
+        ok = True
+        try:
+            self.omega = self.drive.read_speed()
+            dwdt = self.deriv.update(self.omega, dt)
+        except DeviceError as exc:
+            ok, error, dwdt = False, str(exc), self.deriv.value
+        self._read_meters()
+        meters_fresh = self.meter_age < cfg.meter_stale_limit
+        omega, wind = self.omega, self.wind
+        tsr = omega * self.curve.radius / max(wind, 0.1)
+        cq = self.curve(tsr)
+        q_aero = self.curve.k * cq * wind * wind
+        q_req = q_aero - (self.J_turbine - self.J_rig) * dwdt if cfg.inertia_emulation else q_aero
+        q_gen = generator_torque_measured(self.circuit, self.voltage, self.current, omega) if meters_fresh else 0.0
+        measured = q_gen + (self.J_rig * dwdt if cfg.accel_in_measured else 0.0)
+        pi = self.pi.update(q_req - measured, dt, frozen=not meters_fresh or self.safety.tripped) \
+            if cfg.compensation else 0.0
+        kick = self.kick.update(omega, wind, self.cut_in, t)
+        q_cmd = self.limiter.update(q_req + pi + kick, dt)
+        try:
+            self.safety.check(omega, q_gen, t)
+        except SafetyTrip:
+            pass
+        if self.safety.tripped:
+            q_cmd = self.limiter.last = 0.0
+        try:
+            self.drive.write_torque(q_cmd)
+        except DeviceError as exc:
+            ok, error = False, error or str(exc)
+        try:
+            self.safety.drive_exchange(ok, t, error)
+        except SafetyTrip:
+            self.limiter.last = 0.0
+        trip = self.safety.trip
+        sample = {"t": t, "wind": wind, "omega": omega, "tsr": tsr, "cq": cq, "cp": cq * tsr,
+                  "torque_aero": q_aero, "torque_req": q_req, "torque_cmd": q_cmd, "torque_gen": q_gen,
+                  "voltage": self.voltage, "current": self.current,
+                  "power": math.sqrt(3.0) * self.voltage * self.current if meters_fresh else 0.0,
+                  "dwdt": dwdt, "pi": pi, "kick": kick, "lateness": 0.0, "tripped": int(trip is not None),
+                  "trip_cause": trip.cause if trip else ""}
+        self.last = sample
+        return sample
+
+    def _record(self, sample: dict) -> None:
+        if self._log is not None:
+            self._log.writerow([f"{sample[k]:.6g}" if isinstance(sample[k], float) else sample[k]
+                                for k in LOG_SIGNALS])
+        self._seq += 1
+        if self.telemetry is not None and self._seq % self.config.telemetry_every == 0:
+            msg = dict(sample, type="sample", seq=self._seq, pid=os.getpid(), ticks=self.stats.ticks,
+                       overruns=self.stats.overruns, trip_message=self.safety.trip.message if self.safety.trip
+                       else "", comm_errors=self.comm_errors(), meter_errors=self.meter_errors)
+            self._send(msg, self.telemetry)
+
+    def comm_errors(self) -> dict[str, int]:
+        """Error counters of the devices."""
+        out = {"drive_" + k: v for k, v in self.drive.counters.as_dict().items()}
+        for name, m in (("current_", self.current_meter), ("voltage_", self.voltage_meter)):
+            if m is not None:
+                out.update({name + k: v for k, v in m.counters.as_dict().items()})
+        return out
+
+    # -- scheduling ----------------------------------------------------------------------------------
+    def run(self, duration: float | None, stop: threading.Event | None = None, on_tick=None) -> LoopStats:
+        """Run ticks on absolute deadlines t0 + k·period for ``duration`` [s] (None: until stopped).
+
+        A tick that ends after the next deadline counts as an overrun and the missed deadlines are skipped
+        (never burst). ``on_tick(emulator, sample)`` is called after each tick (tests: scripted events).
+        """
+        period = self.config.period
+        st = self.stats
+        t0 = time.monotonic() + period
+        k = 0
+        while not self.stop_requested and (stop is None or not stop.is_set()):
+            deadline = t0 + k * period
+            if duration is not None and deadline - t0 >= duration:
+                break
+            rest = deadline - time.monotonic()
+            if rest > 4e-4:
+                time.sleep(rest - 3e-4)
+            while time.monotonic() < deadline:
+                pass
+            start = time.monotonic()
+            st.starts.append(start)
+            st.lateness.append(start - deadline)
+            sample = self.tick(start)
+            sample["lateness"] = start - deadline
+            self._record(sample)
+            self._poll_commands()
+            if on_tick is not None:
+                on_tick(self, sample)
+            st.ticks += 1
+            k += 1
+            behind = time.monotonic() - (t0 + k * period)
+            if behind > 0:
+                skip = int(behind / period) + 1 if behind > period * 0.5 else 0
+                st.overruns += 1
+                k += skip
+        return st
+
+    def close(self) -> None:
+        """Torque reference 0 (best effort), close the log and the sockets (devices stay open)."""
+        try:
+            self.drive.write_torque(0.0)
+        except DeviceError as exc:
+            log.warning("shutdown: could not zero the torque reference: %s", exc)
+        if self._log_file is not None:
+            self._log_file.close()
+            self._log_file = None
+        self._sock.close()
+
+
+@dataclass(frozen=True)
+class LoopProcessSpec:
+    """What a loop process needs (picklable): turbine name/path, port paths, config, log, telemetry target.
+
+    ``ports`` has keys 'drive', 'current_meter', 'voltage_meter' (as written by ``windcontrol rig``) and
+    optionally 'framing' of the drive port ('7E1' default, '8N1' on the virtual rig's pseudo-terminals).
+    ``duration`` [s] or None (until a 'stop' command or SIGTERM).
+    """
+
+    turbine: str
+    ports: dict[str, str]
+    config: EmulatorConfig = EmulatorConfig()
+    log_path: str | None = None
+    telemetry: tuple[str, int] | None = None
+    duration: float | None = None
+    nm_per_percent: float = 0.4
+
+    def with_config(self, **changes: object) -> LoopProcessSpec:
+        """A copy with some config fields changed (validated)."""
+        return replace(self, config=EmulatorConfig(**{**asdict(self.config), **changes}))
+
+
+def build_emulator(spec: LoopProcessSpec) -> Emulator:
+    """Open the devices named in ``spec`` and build the :class:`Emulator` (not yet set up)."""
+    from windcontrol.emulator.devices import GwInstekGDS820C, MentorDrive, TektronixTPS2024, TorqueCalibration
+    from windcontrol.models.turbine import load_turbine
+
+    for key in ("drive", "current_meter", "voltage_meter"):
+        if key not in spec.ports:
+            raise ConfigError(f"ports: expected a '{key}' entry, found keys {sorted(spec.ports)}")
+    turbine = load_turbine(spec.turbine)
+    cfg = spec.config
+    drive = MentorDrive(spec.ports["drive"], calibration=TorqueCalibration(spec.nm_per_percent),
+                        timeout=cfg.timeout, retries=cfg.retries, framing=spec.ports.get("framing", "7E1"))
+    cur = TektronixTPS2024(spec.ports["current_meter"], timeout=cfg.timeout, retries=cfg.retries)
+    volt = GwInstekGDS820C(spec.ports["voltage_meter"], timeout=cfg.timeout, retries=cfg.retries)
+    return Emulator(turbine, drive, cur, volt, cfg, log_path=Path(spec.log_path) if spec.log_path else None,
+                    telemetry=spec.telemetry)
+
+
+def run_emulator_process(spec: LoopProcessSpec) -> None:
+    """Entry point of the loop process: build, set up, run until stop/SIGTERM/duration, then zero the torque."""
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda s, f: stop.set())
+    signal.signal(signal.SIGINT, lambda s, f: stop.set())
+    emu = build_emulator(spec)
+    try:
+        emu.setup()
+        emu.run(spec.duration, stop)
+        log.info("loop stopped: %s", emu.stats.summary())
+    finally:
+        emu.close()
+        for dev in (emu.drive, emu.current_meter, emu.voltage_meter):
+            if dev is not None:
+                dev.close()
+
+
+def start_emulator_process(spec: LoopProcessSpec) -> multiprocessing.Process:
+    """Start :func:`run_emulator_process` in a fresh (spawned) process and return it."""
+    proc = multiprocessing.get_context("spawn").Process(target=run_emulator_process, args=(spec,),
+                                                        name="windcontrol-emulator-loop", daemon=False)
+    proc.start()
+    return proc

@@ -1,0 +1,188 @@
+"""Process orchestration for ``windcontrol rig`` and ``windcontrol emulate``: rig process, loop process, dashboard.
+
+Three processes (DESIGN, "The emulator's processes"): the virtual rig (``windcontrol rig --virtual``, reached only
+through its pseudo-terminals), the real-time loop (spawned, nothing else in its interpreter) and the dashboard
+(this process, uvicorn), which talk over UDP on 127.0.0.1.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from windcontrol.errors import ConfigError, DeviceError
+
+__all__ = ["read_port_file", "start_virtual_rig", "stop_process", "parse_http", "run_emulate"]
+
+log = logging.getLogger(__name__)
+
+
+def read_port_file(path: str | Path) -> dict[str, str]:
+    """Port names written by ``windcontrol rig`` (or by hand for real hardware): JSON with 'drive',
+    'current_meter', 'voltage_meter' (and optionally 'control', 'framing')."""
+    p = Path(path)
+    try:
+        ports = json.loads(p.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{p}: expected a port file (JSON), cannot read it ({exc.strerror})") from exc
+    except ValueError as exc:
+        raise ConfigError(f"{p}: expected a JSON object of port names, found invalid JSON ({exc})") from exc
+    if not isinstance(ports, dict):
+        raise ConfigError(f"{p}: expected a JSON object of port names, found {type(ports).__name__}")
+    for key in ("drive", "current_meter", "voltage_meter"):
+        if not isinstance(ports.get(key), str):
+            raise ConfigError(f"{p}: expected a '{key}' port path, found {ports.get(key)!r}")
+    return ports
+
+
+def start_virtual_rig(port_file: Path, *, seed: int = 0, timeout: float = 20.0,
+                      load: float | None = None) -> tuple[subprocess.Popen, dict[str, str]]:
+    """Start ``windcontrol rig --virtual`` as a child process and wait for its port file.
+
+    Returns the process and the port names; a rig that exits or stays silent for ``timeout`` [s] is a
+    DeviceError (and is killed).
+    """
+    cmd = [sys.executable, "-m", "windcontrol.cli", "rig", "--virtual", "--port-file", str(port_file),
+           "--seed", str(seed)]
+    if load is not None:
+        cmd += ["--load", repr(load)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    end = time.monotonic() + timeout
+    while not Path(port_file).exists():
+        if proc.poll() is not None:
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            raise DeviceError(f"virtual rig: expected it to start, found exit status {proc.returncode}: "
+                              f"{err.strip()[-300:]}")
+        if time.monotonic() > end:
+            stop_process(proc)
+            raise DeviceError(f"virtual rig: expected its port file {port_file} within {timeout:g} s, found none")
+        time.sleep(0.05)
+    return proc, read_port_file(port_file)
+
+
+def stop_process(proc: subprocess.Popen | object, timeout: float = 5.0) -> None:
+    """SIGTERM, wait ``timeout`` [s], then SIGKILL — for a Popen or a multiprocessing.Process."""
+    if isinstance(proc, subprocess.Popen):
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout)
+        return
+    if proc.is_alive():
+        proc.terminate()
+        proc.join(timeout)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(timeout)
+
+
+def parse_http(text: str) -> tuple[str, int]:
+    """'127.0.0.1:8050' → ('127.0.0.1', 8050); port 0 picks a free one."""
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ConfigError(f"--http: expected HOST:PORT (e.g. 127.0.0.1:8050), found {text!r}")
+    return host, int(port)
+
+
+def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: Path | None = None,
+                token: str | None = None, seed: int = 0, on_ready=None) -> None:
+    """Run rig (if virtual) + loop + dashboard until SIGINT/SIGTERM; everything is stopped on the way out.
+
+    Parameters
+    ----------
+    turbine : shipped name or path of the turbine file;  rig : 'virtual' or a port file
+    http : HOST:PORT of the dashboard (a host other than 127.0.0.1 needs ``token``)
+    config : EmulatorConfig;  log_path : CSV log;  seed : seed of the virtual rig
+    on_ready : called with {'url', 'ports', 'loop_pid'} once everything runs
+    """
+    import uvicorn
+
+    from windcontrol.emulator.dashboard import create_app
+    from windcontrol.emulator.loop import CqCurve, LoopProcessSpec, start_emulator_process
+    from windcontrol.models.turbine import load_turbine
+
+    host, port = parse_http(http)
+    if host not in ("127.0.0.1", "localhost") and not token:
+        raise ConfigError(f"--http: binding to {host!r} exposes the rig; expected --token as well, found none")
+    tb = load_turbine(turbine)
+    curve = CqCurve(tb, config.pitch)
+    wind_max = config.wind_max if config.wind_max is not None else float(tb.spec.operation.wind_cut_out)
+    rig_proc = None
+    tmp = tempfile.mkdtemp(prefix="windcontrol-rig-")
+    loop_proc = None
+    try:
+        if rig == "virtual":
+            rig_proc, ports = start_virtual_rig(Path(tmp) / "ports.json", seed=seed)
+        else:
+            ports = read_port_file(rig)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind(("127.0.0.1", 0))
+        spec = LoopProcessSpec(str(turbine), ports, config, str(log_path) if log_path else None,
+                               sock.getsockname())
+        loop_proc = start_emulator_process(spec)
+        app = create_app(sock, curve.curve(), wind_max, token=token, loop_pid=loop_proc.pid)
+        if rig == "virtual":
+            threading.Thread(target=_spin_up, args=(app.state.hub, ports["control"], tb, config.wind),
+                             daemon=True, name="virtual-rig-spin-up").start()
+        server = uvicorn.Server(uvicorn.Config(app, host=host, port=port, log_level="warning", lifespan="on"))
+        if on_ready is not None:
+            on_ready({"url": f"http://{host}:{port}/", "ports": ports, "loop_pid": loop_proc.pid})
+        # uvicorn re-raises SIGTERM/SIGINT after its own shutdown; make that an exception so the finally below
+        # stops the loop and the rig instead of the process dying with its children orphaned
+        def _exit(signum: int, frame: object) -> None:
+            raise SystemExit(128 + signum)
+
+        signal.signal(signal.SIGTERM, _exit)
+        server.run()
+    finally:
+        if loop_proc is not None:
+            stop_process(loop_proc)
+        if rig_proc is not None:
+            stop_process(rig_proc)
+        for f in Path(tmp).glob("*"):
+            f.unlink()
+        os.rmdir(tmp)
+
+
+def _spin_up(hub: object, control_port: str, turbine: object, wind: float, timeout: float = 60.0) -> None:
+    """Once the loop runs, spin the virtual rig up to the turbine's steady state at ``wind`` [m/s].
+
+    The turbine model has almost no starting torque (cq → 0 at λ → 0); a real rig is spun up by the kick or by
+    hand. This only touches the virtual rig's control port.
+    """
+    from windcontrol.emulator.reference import steady_state
+    from windcontrol.emulator.rig import RigControl
+
+    end = time.monotonic() + timeout
+    while hub.latest is None:
+        if time.monotonic() > end:
+            return
+        time.sleep(0.05)
+    try:
+        ctl = RigControl(control_port)
+        try:
+            ctl.set("omega", round(steady_state(turbine, wind, ctl.state()["load"])["omega"], 3))
+        finally:
+            ctl.close()
+    except (ConfigError, DeviceError) as exc:
+        log.warning("virtual rig spin-up skipped: %s", exc)
+
+
+def finite(value: float, name: str) -> float:
+    """``value`` if finite, else ConfigError naming ``name``."""
+    if not math.isfinite(value):
+        raise ConfigError(f"{name}: expected a finite number, found {value!r}")
+    return value

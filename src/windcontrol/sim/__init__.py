@@ -1,0 +1,22 @@
+"""Closed-loop simulation: plant + sensors + discrete controller + actuator limits + wind.
+
+``simulate`` runs the whole loop jitted under ``lax.scan``; ``simulate_batch`` runs many scenarios under ``vmap``
+(noise seeds, controller parameters, wind records; common random numbers on request); ``simulate_stepping`` and
+``Stepper`` call a plain-Python controller every controller sample. All return a :class:`SimResult`.
+"""
+
+from windcontrol.sim.engine import (
+    ActuatorLimits,
+    OpenLoop,
+    rk4_step_interp,
+    signal_names,
+    simulate,
+    simulate_batch,
+    wind_samples,
+)
+from windcontrol.sim.result import SimResult
+from windcontrol.sim.sensors import Sensor, SensorSet, pulse_tachometer
+from windcontrol.sim.stepping import Stepper, simulate_stepping
+
+__all__ = ["ActuatorLimits", "OpenLoop", "SimResult", "Sensor", "SensorSet", "Stepper", "pulse_tachometer",
+           "rk4_step_interp", "signal_names", "simulate", "simulate_batch", "simulate_stepping", "wind_samples"]

@@ -1,0 +1,159 @@
+"""Figures and the HTML report of the crane-swing study (matplotlib Agg; every figure function returns a figure)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from windcontrol.models.hydraulic import CraneSpec  # noqa: E402
+from windcontrol.report import Report  # noqa: E402
+
+__all__ = ["fig_pressures", "fig_steps", "fig_estimators", "fig_mass", "fig_inertia", "fig_sequence",
+           "write_report"]
+
+DEG = np.pi / 180.0
+
+
+def fig_pressures(fixed: dict[str, Any]):
+    """Chamber pressures during a step with and without the pmin state (source Fig. 7.2)."""
+    tr = fixed["traces"]
+    t = np.asarray(tr["time"])
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for k in ("LQ", "LQpmin"):
+        for ax, sig in zip(axes, ("p1", "p2"), strict=True):
+            ax.plot(t, np.asarray(tr[k][sig]) / 1e5, label=k)
+    for ax, sig in zip(axes, ("p1", "p2"), strict=True):
+        ax.set_ylabel(f"{sig} [bar]")
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.legend()
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle("Pressures during a step: LQ vs LQpmin")
+    return fig
+
+
+def fig_steps(fixed: dict[str, Any]):
+    """Angular-velocity step responses LQ/LQpmin/LQI/LQIreset (Fig. 7.3)."""
+    tr = fixed["traces"]
+    t = np.asarray(tr["time"])
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k in ("LQ", "LQpmin", "LQI", "LQIreset"):
+        ax.plot(t, np.asarray(tr[k]["omega"]) / DEG, label=k)
+    ax.plot(t, np.asarray(tr["omega_ref"]) / DEG, "k--", label="reference")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("angular velocity [deg/s]")
+    ax.legend()
+    return fig
+
+
+def fig_estimators(est: dict[str, Any]):
+    """Velocity estimates of each filter with the mass stepping down (Fig. 7.5)."""
+    tr = est["traces"]
+    t = np.asarray(tr["time"])
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.plot(t, np.asarray(tr["omega"]) / DEG, "k", lw=2, label="true")
+    for k in ("differentiated + 20 rad/s", "Kalman (fixed inertia)", "EKF (known inertia)"):
+        ax.plot(t, np.asarray(tr[k]) / DEG, lw=0.8, label=k)
+    ax.axvline(tr["t_change"], color="grey", ls=":")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("angular velocity [deg/s]")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def fig_mass(mass: dict[str, Any]):
+    """Mass estimates of EKF (mass state) and RLS (Fig. 7.6)."""
+    tr = mass["traces"]
+    t = np.asarray(tr["time"])
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    axes[0].plot(t, np.asarray(tr["mass"]) / 1e6, "k", lw=2, label="true")
+    axes[0].plot(t, np.asarray(tr["EKF"]) / 1e6, label="EKF (mass state)")
+    axes[0].plot(t, np.asarray(tr["RLS"]) / 1e6, label="RLS")
+    axes[0].set_ylabel("equivalent mass [1e6 kg]")
+    axes[0].legend()
+    axes[1].plot(t, np.asarray(tr["omega"]) / DEG, label="velocity")
+    axes[1].plot(t, np.asarray(tr["omega_ref"]) / DEG, "k--", label="reference")
+    axes[1].set_ylabel("[deg/s]")
+    for ax in axes:
+        ax.axvline(tr["quiet_after"], color="grey", ls=":")
+    axes[1].set_xlabel("time [s]")
+    return fig
+
+
+def fig_inertia(inertia: dict[str, Any]):
+    """Step responses of fixed LQIreset, LPV and GS LQIreset at each constant mass (Fig. 7.7)."""
+    tr = inertia["traces"]
+    t = np.asarray(tr["time"])
+    keys = [k for k in tr if k != "time"]
+    masses = sorted({k.split(" @ ")[1] for k in keys}, key=lambda s: float(s.split()[0]))
+    fig, axes = plt.subplots(len(masses), 1, figsize=(7, 2.4 * len(masses)), sharex=True, squeeze=False)
+    for ax, m in zip(axes[:, 0], masses, strict=True):
+        for k in keys:
+            if k.endswith(m):
+                ax.plot(t, np.asarray(tr[k]) / DEG, label=k.split(" @ ")[0])
+        ax.set_title(f"m = {m}", fontsize=9)
+        ax.set_ylabel("[deg/s]")
+        ax.set_ylim(-30, 40)
+    axes[0, 0].legend(fontsize=8)
+    axes[-1, 0].set_xlabel("time [s]")
+    return fig
+
+
+def fig_sequence(inertia: dict[str, Any]):
+    """Operator sequence with a changing mass: the three controllers."""
+    sq = inertia["sequence"]
+    t = np.asarray(sq["time"])
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for k in ("fixed LQIreset", "LPV", "GS LQIreset"):
+        axes[0].plot(t, np.asarray(sq[k]) / DEG, lw=0.9, label=k)
+    axes[0].plot(t, np.asarray(sq["omega_ref"]) / DEG, "k--", label="reference")
+    axes[0].set_ylabel("[deg/s]")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(t, np.asarray(sq["mass"]) / 1e6)
+    axes[1].set_ylabel("mass [1e6 kg]")
+    axes[1].set_xlabel("time [s]")
+    return fig
+
+
+def write_report(res: Any, spec: CraneSpec, out: Path) -> Path:
+    """Write ``report.html`` with every table and figure; returns its path."""
+    rep = Report("Electro-hydraulic crane swing — estimation and control (Andersson & Majuri 2011)", Path(out))
+    rep.heading("Plant")
+    rep.text(f"Plant file {spec.path.name}: {spec.spec.description}. Assumed (not in the source): "
+             f"{', '.join(spec.spec.assumed)}. Equivalent mass range {spec.mass_range[0]:.3g}–"
+             f"{spec.mass_range[1]:.3g} kg; design mass {res.design['m_design']:.3g} kg.")
+    rep.heading("Designs")
+    lp = res.design["lpv"]
+    rep.text(f"LPV (ρ = 1/m): solver {lp['status']}, α = {lp['alpha']:.4g}, smallest vertex-LMI eigenvalue "
+             f"{min(lp['lmi_min_eig']):.3g}; worst closed-loop spectral radius {lp['affine_grid_worst_radius']:.5f} "
+             f"on the affine model grid and {lp['exact_grid_worst_radius']:.5f} on exact discretisations.")
+    rows = []
+    for name, lst in res.design["poles"].items():
+        for p in lst:
+            rows.append({"controller": name, **p})
+    rep.table(rows, "Closed-loop spectral radius and smallest damping ratio of the design model over the mass "
+              "range", "poles.csv")
+    rep.heading("Fixed inertia: LQ, LQpmin, LQI, LQIreset")
+    rep.table(res.fixed["rows"], "Step and release at the design mass", "fixed_inertia.csv")
+    rep.figure(fig_pressures(res.fixed), "pressures", "Chamber pressures with and without the pmin state")
+    rep.figure(fig_steps(res.fixed), "steps", "Step responses in angular velocity")
+    rep.heading("Controllers across the inertia range")
+    rep.table(res.inertia["rows"], "Step and release at constant masses", "inertia_range.csv")
+    rep.figure(fig_inertia(res.inertia), "inertia", "Fixed LQIreset, LPV and gain-scheduled LQIreset")
+    rep.table(res.inertia["sequence_rows"], "Operator sequence with the mass changing max → min → max",
+              "sequence.csv")
+    rep.figure(fig_sequence(res.inertia), "sequence", "Operator sequence, changing mass")
+    rep.heading("Velocity estimation")
+    rep.table(res.estimators["rows"], "Velocity-estimate error before and after the mass step", "estimators.csv")
+    rep.figure(fig_estimators(res.estimators), "estimators", "Velocity estimates")
+    rep.heading("Mass estimation")
+    rep.table(res.mass["rows"], "Mass-estimate error while operated and in the quiet stretch", "mass.csv")
+    rep.figure(fig_mass(res.mass), "mass", "EKF (mass state) vs RLS")
+    rep.settings(asdict(res.settings))
+    return rep.write()

@@ -1,0 +1,323 @@
+"""The DTD load study (issue 9): manual (model-based) vs automatically tuned drive-train dampers on drive-train
+variants of the NREL 5-MW turbine, lifetime-weighted shaft-torque DELs in the form of Mathiopoulos & Watson's
+Table 2, the number of experiments for 99 % confidence of a damper within 1 % of the best, and an HTML report.
+
+Each variant has a *design* model (what the manual damper is tuned on, and what the baseline controller is designed
+for) and a *real* turbine (what the experiments and the load evaluation run on). The manual damper comes from
+:func:`~windcontrol.control.damper.manual_tuning` on the design model linearised at the stage-4 wind; the automatic
+one from :func:`~windcontrol.studies.dtd_autotune.autotune` on the real turbine.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from windcontrol.analysis.energy import rayleigh_pdf
+from windcontrol.analysis.fatigue import lifetime_del
+from windcontrol.control.baseline import baseline_controller
+from windcontrol.control.damper import DamperDesign, manual_tuning
+from windcontrol.errors import ConfigError
+from windcontrol.models.turbine import load_turbine
+from windcontrol.report import Report
+from windcontrol.studies import dtd_autotune as A
+
+__all__ = ["Variant", "StudySettings", "StudyResult", "DEFAULT_VARIANTS", "experiments_for_confidence", "run"]
+
+log = logging.getLogger(__name__)
+STAGES = ("variants", "confidence", "report")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A drive-train variant: multipliers of the design model's parameters (``design``) and of the real turbine's
+    (``real``), as (name, factor) pairs on the NREL 5-MW values (e.g. ``(("K_s", 0.7),)``)."""
+
+    name: str
+    design: tuple[tuple[str, float], ...] = ()
+    real: tuple[tuple[str, float], ...] = ()
+
+
+DEFAULT_VARIANTS: tuple[Variant, ...] = (
+    Variant("stiff (750 kW-like)", (("K_s", 2.0),), (("K_s", 2.0),)),
+    Variant("nominal 5 MW", (), ()),
+    Variant("flexible (3 MW-like)", (("K_s", 0.5),), (("K_s", 0.5),)),
+    Variant("real K_s −30 %", (), (("K_s", 0.7),)),
+    Variant("real J_g +20 %", (), (("J_g", 1.2),)),
+    Variant("real K_s −30 %, J_g +20 %", (), (("K_s", 0.7), ("J_g", 1.2))),
+)
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """Settings of the study.
+
+    Parameters
+    ----------
+    autotune : AutotuneSettings  the four stages (seed included)
+    variants : tuple of Variant
+    wind_bins : tuple of float  mean winds of the lifetime DEL [m/s];  bin_width : float [m/s]
+    v_mean : float  annual mean wind of the Rayleigh distribution [m/s] (IEC class I: 10 m/s)
+    eval_seeds : int  turbulence seeds per bin [-];  eval_duration : float  [s]
+    manual_zeta : float  target damping ratio of the manual damper [-]
+    confidence_variant : int or None  variant index for the experiments-for-99 %-confidence statistic
+    """
+
+    autotune: A.AutotuneSettings = field(default_factory=A.AutotuneSettings)
+    variants: tuple[Variant, ...] = DEFAULT_VARIANTS
+    wind_bins: tuple[float, ...] = (6.0, 10.0, 14.0, 18.0, 22.0)
+    bin_width: float = 4.0
+    v_mean: float = 10.0
+    eval_seeds: int = 3
+    eval_duration: float = 600.0
+    manual_zeta: float = 0.15
+    confidence_variant: int | None = 3
+
+    def __post_init__(self) -> None:
+        if not self.variants:
+            raise ConfigError("variants: expected at least one drive-train variant, found none")
+        if not self.wind_bins or any(not (math.isfinite(v) and v > 0) for v in self.wind_bins):
+            raise ConfigError(f"wind_bins: expected positive mean winds [m/s], found {list(self.wind_bins)}")
+        if isinstance(self.eval_seeds, bool) or not (isinstance(self.eval_seeds, int) and self.eval_seeds >= 2):
+            raise ConfigError(f"eval_seeds: expected an integer ≥ 2 (paired statistics), found {self.eval_seeds!r}")
+        for f in ("bin_width", "v_mean", "eval_duration", "manual_zeta"):
+            v = getattr(self, f)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"{f}: expected a positive number, found {v!r}")
+        cv = self.confidence_variant
+        if cv is not None and not (isinstance(cv, int) and 0 <= cv < len(self.variants)):
+            raise ConfigError(f"confidence_variant: expected None or an index below {len(self.variants)}, found {cv!r}")
+
+    @classmethod
+    def quick(cls, seed: int = 1) -> StudySettings:
+        """Reduced size (tests, ``--quick``): two variants, three bins, short runs."""
+        return cls(autotune=A.AutotuneSettings.quick(seed), variants=(DEFAULT_VARIANTS[1], DEFAULT_VARIANTS[3]),
+                   wind_bins=(8.0, 14.0, 20.0), bin_width=6.0, eval_seeds=2, eval_duration=200.0,
+                   confidence_variant=1)
+
+
+@dataclass
+class StudyResult:
+    """Per-variant rows (Table 2 numbers and details), the confidence statistic, the report path."""
+
+    settings: StudySettings
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    autotune: list[A.AutotuneResult] = field(default_factory=list)
+    confidence: dict[str, Any] = field(default_factory=dict)
+    report_path: Path | None = None
+
+
+def _turbine(base: Any, factors: tuple[tuple[str, float], ...]) -> Any:
+    return base.with_params(**{k: getattr(base.params, k) * f for k, f in factors}) if factors else base
+
+
+def experiments_for_confidence(dels: np.ndarray, n_experiments: int, tolerance: float = 0.01,
+                               confidence: float = 0.99) -> tuple[int, float]:
+    """Experiments needed so that, with probability ``confidence``, at least one yields a damper whose DEL is
+    within ``tolerance`` of the best of the pool: n = ⌈ln(1 − c)/ln(1 − p)⌉, p the fraction of all
+    ``n_experiments`` (dropped ones count as failures) whose candidate is within the tolerance.
+
+    Parameters
+    ----------
+    dels : (k,) DEL of each candidate [N m];  n_experiments : int  experiments run (≥ k) [-]
+
+    Returns
+    -------
+    (n [-], p [-])
+    """
+    d = np.asarray(dels, float)
+    if d.ndim != 1 or d.size == 0 or n_experiments < d.size:
+        raise ConfigError(f"dels: expected 1 … n_experiments={n_experiments} candidate DELs, found shape {d.shape}")
+    p = float(np.sum(d <= (1 + tolerance) * np.min(d)) / n_experiments)
+    n = 1 if p >= 1 else int(math.ceil(math.log(1 - confidence) / math.log(1 - p)))
+    return n, p
+
+
+def _variant(base: Any, v: Variant, s: StudySettings, weights: np.ndarray) -> tuple[dict[str, Any], Any, Any]:
+    a = s.autotune
+    design, real = _turbine(base, v.design), _turbine(base, v.real)
+    ctrl = baseline_controller(design, dt=a.dt_ctrl)
+    pd = design.plant("full")
+    x0, u0 = ctrl.initial_plant_state(pd, a.select_wind)
+    man = manual_tuning(pd, x0, u0, [a.select_wind], a.dt_ctrl, zeta_target=s.manual_zeta)
+    res = A.autotune(real, ctrl, a)
+    pr = real.plant("full")
+    designs: list[DamperDesign | None] = [None, man.design, res.best]
+    per_bin = []
+    for j, wind in enumerate(s.wind_bins):
+        seeds = [a.seed * 100_000 + 90_000 + 100 * j + i for i in range(s.eval_seeds)]
+        dels, _ = A.evaluate(real, pr, ctrl, designs, float(wind), s.eval_duration, seeds, a)
+        per_bin.append(dels)
+    D = np.stack(per_bin, axis=1)  # (design, bin, seed)
+    life = [lifetime_del(A._power_mean(D[i], axis=1), weights, 3.0) for i in range(3)]
+    # paired per-seed lifetime DELs (seed i of every bin) for the auto-vs-manual margin
+    paired = np.array([[lifetime_del(D[i, :, k], weights, 3.0) for k in range(s.eval_seeds)] for i in (1, 2)])
+    diff = paired[0] - paired[1]
+    sd = float(np.std(diff, ddof=1))
+    t = float(np.mean(diff) / (sd / math.sqrt(diff.size))) if sd > 0 else math.inf
+    row = {"variant": v.name, "no damper [kNm]": life[0] / 1e3, "manually tuned [kNm]": life[1] / 1e3,
+           "automatically tuned [kNm]": life[2] / 1e3, "load reduction [%]": 100 * (1 - life[2] / life[1]),
+           "auto < manual on seeds": f"{int(np.sum(diff > 0))}/{diff.size}", "paired t": t,
+           "manual ω [rad/s]": man.design.omega, "manual G [MN m s/rad]": man.design.gain / 1e6,
+           "auto ω [rad/s]": res.best.omega, "auto ζ": res.best.zeta, "auto G [MN m s/rad]": res.best.gain / 1e6,
+           "identified ω_res [rad/s] (median)": float(np.median([r.omega_res for r in res.identified if r.ok])),
+           "experiments kept": f"{sum(r.ok for r in res.identified)}/{len(res.identified)}",
+           "stage-4 margin [%]": 100 * res.selection.margin}
+    return row, res, (real, pr, ctrl)
+
+
+def run(settings: StudySettings, out: str | Path, progress: Callable[[str], None] | None = None) -> StudyResult:
+    """Run the study and write ``out/report.html`` (with PNG/CSV files and ``results.json``).
+
+    Parameters
+    ----------
+    settings : StudySettings;  out : output folder (created; must be writable)
+    progress : called with a short description after each variant and stage (the library never prints)
+    """
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f"out: expected a writable folder, found {out} ({exc.strerror})") from exc
+    done = progress or (lambda name: None)
+    base = load_turbine("nrel5mw")
+    s = settings
+    bins = np.asarray(s.wind_bins, float)
+    weights = rayleigh_pdf(bins, s.v_mean) * s.bin_width
+    result = StudyResult(s)
+    ctx = []
+    for v in s.variants:
+        row, res, c = _variant(base, v, s, weights)
+        result.rows.append(row)
+        result.autotune.append(res)
+        ctx.append(c)
+        done(f"variant {v.name}")
+    if s.confidence_variant is not None:
+        a = s.autotune
+        res = result.autotune[s.confidence_variant]
+        real, pr, ctrl = ctx[s.confidence_variant]
+        seeds = [a.seed * 100_000 + 95_000 + i for i in range(a.long_seeds)]
+        dels, _ = A.evaluate(real, pr, ctrl, [c.design for c in res.candidates], a.select_wind, a.long_duration,
+                             seeds, a)
+        pm = A._power_mean(dels)
+        n99, p = experiments_for_confidence(pm, len(res.experiments))
+        result.confidence = {"variant": s.variants[s.confidence_variant].name, "n_99": n99, "p_within_1pc": p,
+                             "candidate_dels": pm.tolist(), "n_experiments": len(res.experiments)}
+    done("confidence")
+    result.report_path = _write_report(result, out, weights)
+    done("report")
+    return result
+
+
+def _fig_experiment(res: A.AutotuneResult, dt: float):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    e = res.experiments[0]
+    t = dt * np.arange(e.u.size)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    a1.plot(t, e.u / 1e6, lw=0.5)
+    a1.set_ylabel("torque cmd [MN m]")
+    a2.plot(t, e.y, lw=0.5)
+    a2.set_ylabel("ω_g [rad/s]")
+    a2.set_xlabel("time [s]")
+    a1.set_title(f"Stage 1: experiment 0 ({e.kind}), first variant")
+    return fig
+
+
+def _fig_resonance(result: StudyResult):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    for k, (row, res) in enumerate(zip(result.rows, result.autotune, strict=True)):
+        w = [r.omega_res for r in res.identified if r.ok]
+        ax.plot(np.full(len(w), k), w, "o", ms=3, alpha=0.6)
+        ax.plot([k - 0.3, k + 0.3], [row["manual ω [rad/s]"]] * 2, "k-", lw=2)
+        ax.plot(k, row["auto ω [rad/s]"], "r*", ms=10)
+    ax.set_xticks(range(len(result.rows)), [r["variant"] for r in result.rows], rotation=20, fontsize=7)
+    ax.set_ylabel("ω [rad/s]")
+    ax.set_title("Identified resonances (dots), manual centre (bar), automatic centre (star)")
+    return fig
+
+
+def _fig_table(result: StudyResult):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    x = np.arange(len(result.rows))
+    for off, key, lab in ((-0.25, "no damper [kNm]", "none"), (0.0, "manually tuned [kNm]", "manual"),
+                          (0.25, "automatically tuned [kNm]", "automatic")):
+        ax.bar(x + off, [r[key] for r in result.rows], 0.25, label=lab)
+    ax.set_xticks(x, [r["variant"] for r in result.rows], rotation=20, fontsize=7)
+    ax.set_ylabel("lifetime-weighted DEL [kN m]")
+    lo = min(r["automatically tuned [kNm]"] for r in result.rows)
+    ax.set_ylim(0.8 * lo, None)
+    ax.legend()
+    return fig
+
+
+def _fig_selection(res: A.AutotuneResult):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    std = res.selection.short_std
+    ax.bar(np.arange(std.size), std / np.min(std))
+    ax.set_xlabel("candidate")
+    ax.set_ylabel("gauge std / best [-]")
+    ax.set_title("Stage 4: short above-rated runs (uncalibrated gauge, scale-free)")
+    return fig
+
+
+def _write_report(result: StudyResult, out: Path, weights: np.ndarray) -> Path:
+    s = result.settings
+    rep = Report("Automatically tuned drive-train damper (Mathiopoulos & Watson): load study", out)
+    rep.heading("Lifetime-weighted shaft-torque DEL (cf. the source's Table 2)")
+    rep.text(f"Inverse S-N slope 3; Rayleigh winds of mean {s.v_mean:g} m/s over bins {list(s.wind_bins)} m/s "
+             f"(weights {np.round(weights / weights.sum(), 3).tolist()}); {s.eval_seeds} turbulence seeds × "
+             f"{s.eval_duration:g} s per bin, common to all dampers. Manual damper: model-based, tuned on the design "
+             f"model for ζ = {s.manual_zeta:g}; automatic: the four stages on the real turbine. Source: 0–5 % "
+             f"reduction with model = real turbine.")
+    keys = ["variant", "no damper [kNm]", "manually tuned [kNm]", "automatically tuned [kNm]", "load reduction [%]",
+            "auto < manual on seeds", "paired t"]
+    rep.table([{k: r[k] for k in keys} for r in result.rows], "Lifetime-weighted DEL", csv_name="table2.csv")
+    rep.table([{k: v for k, v in r.items() if k not in keys[1:]} for r in result.rows], "Damper details",
+              csv_name="dampers.csv")
+    rep.figure(_fig_table(result), "del_table", "Lifetime-weighted DEL per variant")
+    if result.autotune:
+        rep.heading("The four stages (first variant)")
+        first = result.autotune[0]
+        rep.figure(_fig_experiment(first, s.autotune.dt_ctrl), "experiment", "A stage-1 experiment record")
+        rep.figure(_fig_resonance(result), "resonances", "Stage 2/3: identified resonances and damper centres")
+        rep.figure(_fig_selection(first), "selection", "Stage 4 short-run ranking")
+        rows = [{"experiment": r.index, "kept": r.ok, "order": r.order, "fit [%]": r.fit, "ω_res [rad/s]": r.omega_res,
+                 "ζ_res": r.zeta_res, "reason": r.reason} for r in first.identified]
+        rep.table(rows, "Stage 2 per experiment (first variant)", csv_name="identification.csv")
+        rep.table([{"variant": r["variant"], **{k: round(v, 3) for k, v in a.timings.items()}}
+                   for r, a in zip(result.rows, result.autotune, strict=True)], "Stage wall times [s]")
+    if result.confidence:
+        c = result.confidence
+        rep.heading("Experiments for 99 % confidence")
+        rep.text(f"Variant {c['variant']}: every candidate of its {c['n_experiments']} experiments run above rated; "
+                 f"a fraction p = {c['p_within_1pc']:.3f} of the experiments gives a damper within 1 % of the best "
+                 f"DEL, "
+                 f"so n = ⌈ln 0.01 / ln(1 − p)⌉ = {c['n_99']} experiments give 99 % confidence of one such damper "
+                 f"(source: about 60).")
+    rep.settings({"seed": s.autotune.seed, **{f"autotune.{k}": str(v) for k, v in s.autotune.as_dict().items()},
+                  "variants": "; ".join(f"{v.name}: design {dict(v.design)}, real {dict(v.real)}" for v in s.variants),
+                  "eval_seeds": s.eval_seeds, "eval_duration": s.eval_duration})
+    (out / "results.json").write_text(json.dumps({"rows": result.rows, "confidence": result.confidence,
+                                                  "autotune": [a.summary() for a in result.autotune]},
+                                                 default=float, indent=1))
+    return rep.write()

@@ -1,0 +1,144 @@
+"""Predictive and adaptive control study (SPEC §4.3, Bottasso): NMPC vs the reference LQR on an extreme operating
+gust; RAPC vs the reference LQR and the baseline PID in nominal and off-design (iced-rotor or air-density)
+conditions; cyclic pitch (see :func:`windcontrol.control.ipc.compare_cyclic`).
+
+The off-design plant is the full turbine plant with its cp (and optionally ct) table scaled, the way ice accretion
+degrades the airfoils, or with another air density; the controllers keep the nominal reduced model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from windcontrol.control import mpc
+from windcontrol.control.baseline import baseline_controller
+from windcontrol.errors import ConfigError
+from windcontrol.models import aero
+from windcontrol.models import wind as windmod
+from windcontrol.models.turbine import Turbine
+from windcontrol.sim import ActuatorLimits, simulate
+
+__all__ = ["degraded_turbine", "nmpc_vs_lqr_eog", "rapc_comparison", "regulation_error"]
+
+_LOG = ["omega_r", "omega_g", "pitch", "tower_v", "torque_gen_cmd", "pitch_cmd", "wind", "power"]
+
+
+def degraded_turbine(turbine: Turbine, cp_factor: float = 1.0, ct_factor: float = 1.0,
+                     rho: float | None = None) -> Turbine:
+    """A copy of ``turbine`` with its cp/ct table scaled (icing) and/or another air density.
+
+    Parameters
+    ----------
+    turbine : Turbine  with a :class:`~windcontrol.models.aero.CpTable`
+    cp_factor, ct_factor : scale factors of the power and thrust coefficients [-]
+    rho : air density [kg/m³] (default: unchanged)
+    """
+    for name, v in (("cp_factor", cp_factor), ("ct_factor", ct_factor)):
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigError(f"{name}: expected a positive finite factor, found {v!r}")
+    if rho is not None and not (math.isfinite(rho) and rho > 0):
+        raise ConfigError(f"rho: expected a positive finite air density [kg/m^3], found {rho!r}")
+    t = turbine.params.cp_model
+    if not isinstance(t, aero.CpTable):
+        raise ConfigError(f"{turbine.name}: field 'aero.model': expected a cp table, found {type(t).__name__}")
+    ct = None if t.ct_values is None else t.ct_values * ct_factor
+    table = aero.CpTable(t.tsr, t.pitch, t.cp_values * cp_factor, ct, None, f"{t.source} (cp x {cp_factor:g})")
+    params = replace(turbine.params, cp_model=table, rho=turbine.params.rho if rho is None else float(rho))
+    return replace(turbine, params=params)
+
+
+def regulation_error(result: Any, omega_rated: float, weights: mpc.TrackingWeights | None = None,
+                     t_from: float = 0.0) -> float:
+    """Normalised regulation error: mean of ((ω − ω_rated)/s_ω)² + (ẋ_T/s_v)² over ``t ≥ t_from`` [-]."""
+    w = weights or mpc.TrackingWeights()
+    sel = np.asarray(result.time) >= t_from
+    e_w = (np.asarray(result["omega_r"])[sel] - omega_rated) / w.omega
+    e_v = np.asarray(result["tower_v"])[sel] / w.tower_v
+    return float(np.mean(e_w**2 + e_v**2))
+
+
+def nmpc_vs_lqr_eog(turbine: Turbine, *, v_hub: float = 15.0, duration: float = 30.0, t_gust: float = 5.0,
+                    settings: mpc.NMPCSettings | None = None, dt_plant: float = 0.01) -> dict[str, Any]:
+    """NMPC and the reference LQR on an IEC EOG (class I B) without actuator limits in the loop (the commands are
+    the controllers' own).
+
+    Returns
+    -------
+    dict: ``nmpc``, ``lqr`` (SimResult), ``cost_nmpc``, ``cost_lqr`` (see :func:`~windcontrol.control.mpc.
+    tracking_cost`), ``controller`` (the NMPC).
+    """
+    S = settings or mpc.NMPCSettings()
+    ctrl = mpc.nmpc(turbine, S)
+    w = windmod.eog(v_hub, "B", "I", 2 * turbine.radius, turbine.hub_height, t_gust, duration, dt_plant)
+    plant = turbine.plant("full")
+    r_n = simulate(plant, ctrl, w, duration=duration, dt_plant=dt_plant, log=_LOG + ["pitch_rate", "tower_x"])
+    r_l = simulate(plant, ctrl.reference, w, duration=duration, dt_plant=dt_plant,
+                   log=_LOG + ["pitch_rate", "tower_x"])
+    return {"nmpc": r_n, "lqr": r_l, "cost_nmpc": mpc.tracking_cost(r_n, ctrl),
+            "cost_lqr": mpc.tracking_cost(r_l, ctrl.reference), "controller": ctrl}
+
+
+def rapc_comparison(turbine: Turbine, *, off_design: Turbine | None = None, v_mean: float = 16.0,
+                    duration: float = 60.0, seed: int = 1, settings: mpc.RAPCSettings | None = None,
+                    dt_plant: float = 0.01, with_pid: bool = True) -> dict[str, Any]:
+    """RAPC, its reference LQR and the baseline PID on the same turbulent wind (Kaimal, class B).
+
+    Parameters
+    ----------
+    turbine : Turbine  the nominal turbine (the controllers' model)
+    off_design : Turbine, optional  the plant actually simulated (default: the nominal one)
+    v_mean : mean hub wind [m/s];  duration : [s];  seed : wind seed [-];  dt_plant : RK4 step [s]
+    settings : RAPCSettings, optional;  with_pid : also run the baseline controller
+
+    Returns
+    -------
+    dict: results ``rapc``, ``lqr``, ``pid``; regulation errors ``err_rapc``, ``err_lqr``, ``err_pid`` (second half
+    of the run, see :func:`regulation_error`); ``pred_err_aug``, ``pred_err_ref`` (n,) one-step prediction errors of
+    the augmented and the reference model [-] (norm of the normalised defects); ``controller``.
+    """
+    S = settings or mpc.RAPCSettings()
+    ctrl = mpc.rapc(turbine, S)
+    plant_t = off_design or turbine
+    plant = plant_t.plant("full")
+    w = windmod.kaimal(v_mean, duration, 0.05, seed, hub_height=turbine.hub_height)
+    lim = ActuatorLimits.for_turbine(turbine)
+    x0, u0 = ctrl.reference.initial_plant_state(plant, v_mean)
+    out: dict[str, Any] = {"controller": ctrl}
+    out["rapc"] = _run_rapc(plant, ctrl, w, duration, dt_plant, x0, u0, lim)
+    out["lqr"] = simulate(plant, ctrl.reference, w, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0,
+                          actuators=lim, log=_LOG)
+    w_r = turbine.operation.rated_rotor_speed
+    t_half = 0.5 * duration
+    if with_pid:
+        pid = baseline_controller(turbine, dt=0.01)
+        out["pid"] = simulate(plant, pid, w, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, actuators=lim,
+                              log=_LOG)
+        out["err_pid"] = regulation_error(out["pid"], w_r, t_from=t_half)
+    out["err_rapc"] = regulation_error(out["rapc"], w_r, t_from=t_half)
+    out["err_lqr"] = regulation_error(out["lqr"], w_r, t_from=t_half)
+    out["pred_err_aug"] = out["rapc"].metadata["pred_err_aug"]
+    out["pred_err_ref"] = out["rapc"].metadata["pred_err_ref"]
+    return out
+
+
+def _run_rapc(plant: Any, ctrl: mpc.RAPCController, w: Any, duration: float, dt_plant: float, x0: np.ndarray,
+              u0: np.ndarray, lim: ActuatorLimits) -> Any:
+    """Simulate the RAPC and recover its per-sample prediction errors by replaying its measurements."""
+    import jax
+
+    r = simulate(plant, ctrl, w, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, actuators=lim,
+                 log=_LOG + [f"{m}_meas" for m in mpc.MEASUREMENTS][:1], decimation=round(ctrl.dt / dt_plant))
+    meas = np.stack([np.asarray(r[f"{m}_meas"]) for m in mpc.MEASUREMENTS], axis=1)
+
+    def body(state, m):
+        state, _ = ctrl.step(ctrl.params, state, m, 0.0)
+        return state, (jax.numpy.linalg.norm(state.err_aug), jax.numpy.linalg.norm(state.err_ref))
+
+    _, (ea, er) = jax.lax.scan(body, ctrl.init(ctrl.params), meas)
+    r.metadata["pred_err_aug"] = np.asarray(ea)
+    r.metadata["pred_err_ref"] = np.asarray(er)
+    return r

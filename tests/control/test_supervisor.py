@@ -1,0 +1,88 @@
+"""Supervisor state machine: scripted histories through every transition, with causes; closed-loop emergency."""
+
+import math
+
+import numpy as np
+import pytest
+
+from windcontrol.control.baseline import baseline_controller
+from windcontrol.control.supervisor import (
+    SupervisorSettings,
+    supervised,
+    supervisor_trace,
+    transitions_from_result,
+)
+from windcontrol.errors import ConfigError
+from windcontrol.models import wind as W
+from windcontrol.sim import ActuatorLimits, simulate
+
+DT = 0.1
+
+
+def _settings(**kw):
+    base = dict(wind_cut_in=3.0, wind_cut_out=25.0, omega_cut_in=0.7, omega_idle=0.35, omega_overspeed=1.5,
+                hysteresis=1.0, wind_window=10.0, accel_max=0.5, vibration_max=2.0, initial_mode=0)
+    base.update(kw)
+    return SupervisorSettings(**base)
+
+
+def _seg(values_durations):
+    return np.concatenate([np.full(round(d / DT), v, float) for v, d in values_durations])
+
+
+def test_scripted_full_cycle_with_causes():
+    # wind: calm, production wind, storm, production wind again;  speed: scripted rotor response
+    wind = _seg([(2.0, 60), (8.0, 120), (28.0, 120), (8.0, 220)])
+    omega = _seg([(0.0, 80), (0.5, 20), (1.0, 150), (0.2, 80), (0.0, 30), (0.5, 50), (1.0, 60), (1.6, 50)])
+    assert wind.size == omega.size
+    # scripted speed steps are not physical accelerations: raise that trip for this sequence
+    _, tr = supervisor_trace(_settings(accel_max=5.0), DT, omega, wind)
+    seq = [(t.from_mode, t.to_mode, t.cause) for t in tr]
+    assert seq == [
+        ("idling", "start-up", "wind above cut-in"),
+        ("start-up", "power production", "rotor speed above cut-in"),
+        ("power production", "normal shutdown", "wind above cut-out"),
+        ("normal shutdown", "idling", "rotor slowed down"),
+        ("idling", "start-up", "wind above cut-in"),
+        ("start-up", "power production", "rotor speed above cut-in"),
+        ("power production", "emergency shutdown", "overspeed"),
+    ]
+    # averaging: start-up only once V̄ (10 s filter) passes cut-in + hysteresis: 10 ln(6/4) ≈ 4.05 s after the step
+    assert tr[0].time == pytest.approx(60 + 10 * math.log(6 / 4), abs=2 * DT)
+    assert tr[-1].time == pytest.approx(470.0, abs=DT)
+
+
+def test_shutdown_on_low_wind_acceleration_and_vibration():
+    wind = _seg([(8.0, 30), (1.0, 60)])
+    omega = _seg([(1.0, 90)])
+    s = _settings(initial_mode=2)
+    _, tr = supervisor_trace(s, DT, omega, wind)
+    assert [(t.to_mode, t.cause) for t in tr] == [("normal shutdown", "wind below cut-in")]
+    omega = np.concatenate([np.full(100, 1.0), 1.0 + 2.0 * DT * np.arange(1, 51)])  # 2 rad/s² ramp
+    _, tr = supervisor_trace(s, DT, omega, np.full(150, 8.0))
+    assert [(t.to_mode, t.cause) for t in tr] == [("emergency shutdown", "high rotor acceleration")]
+    _, tr = supervisor_trace(s, DT, np.full(50, 1.0), np.full(50, 8.0), np.r_[np.zeros(30), np.full(20, 3.0)])
+    assert [(t.to_mode, t.cause, t.time) for t in tr] == [("emergency shutdown", "vibration", 3.0)]
+
+
+def test_closed_loop_emergency_on_overspeed(nrel5mw):
+    """A strong EOG at rated wind with the overspeed limit at 5 % over rated: the supervisor trips, feathers."""
+    st = SupervisorSettings.for_turbine(nrel5mw, overspeed_factor=1.05)
+    ctrl = supervised(baseline_controller(nrel5mw, dt=0.05), st)
+    T = 40.0
+    gust = W.eog(11.4, "A", "I", 2 * nrel5mw.radius, nrel5mw.hub_height, 5.0, T, 0.01)
+    res = simulate(nrel5mw.plant("full"), ctrl, gust, duration=T, dt_plant=0.01,
+                   actuators=ActuatorLimits.for_turbine(nrel5mw), decimation=5,
+                   log=["omega_r", "pitch", "omega_g_meas", "wind_meas", "tower_v_meas"])
+    _, tr = transitions_from_result(ctrl, res)
+    assert [(t.from_mode, t.to_mode, t.cause) for t in tr] == [("power production", "emergency shutdown", "overspeed")]
+    k = round(tr[0].time / 0.05)
+    assert res["omega_g_meas"][k] > 1.05 * nrel5mw.operation.rated_rotor_speed
+    assert res["pitch"][-1] > math.radians(40)  # feathering at the emergency rate
+
+
+def test_bad_settings():
+    with pytest.raises(ConfigError, match=r"supervisor.hysteresis: expected cut-in \+ 2·hysteresis < cut-out"):
+        _settings(hysteresis=12.0)
+    with pytest.raises(ConfigError, match=r"omega_idle < omega_cut_in < omega_overspeed"):
+        _settings(omega_overspeed=0.5)

@@ -1,0 +1,225 @@
+"""The real-time loop against the virtual rig process over real ptys (loop in the test process; the rig's own
+true state comes back through its control port). Every run lasts a few seconds of real time.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from windcontrol.emulator.loop import EmulatorConfig, LoopProcessSpec, build_emulator, start_emulator_process
+from windcontrol.emulator.reference import steady_state
+from windcontrol.emulator.session import stop_process
+from windcontrol.errors import ConfigError
+
+
+def _emu(ports, **cfg):
+    return build_emulator(LoopProcessSpec("small300w", ports, EmulatorConfig(**cfg)))
+
+
+def _close(emu):
+    emu.close()
+    for dev in (emu.drive, emu.current_meter, emu.voltage_meter):
+        dev.close()
+
+
+def _run(rig, wind, load, seconds, omega0=None, on_tick=None, **cfg):
+    ports, ctl = rig
+    ctl.reset()
+    ctl.set("load", load)
+    emu = _emu(ports, wind=wind, **cfg)
+    out = []
+    try:
+        emu.setup()
+        if omega0 is not None:
+            ctl.set("omega", omega0)
+        emu.run(seconds, on_tick=lambda e, s: (out.append(dict(s)), on_tick and on_tick(e, s)))
+    finally:
+        _close(emu)
+    return emu, out
+
+
+@pytest.mark.parametrize("wind, load", [(9.0, 1.0), (9.0, 2.0), (9.0, 4.0), (6.0, 2.0), (11.0, 2.0)])
+def test_steady_state_matches_turbine_model(rig, small300w, wind, load):
+    """Started at the model's equilibrium, the loop holds ω, λ and power there (compensation on, inertia off).
+
+    Tolerance: ω within 1 % (the issue's figure) over the last second; electrical power within 3 % (two meter
+    readings with 0.2 % noise each, power ∝ ω² near the point). The first 0.5 s is the PI learning the friction.
+    """
+    ss = steady_state(small300w, wind, load)
+    emu, out = _run(rig, wind, load, 2.5, omega0=ss["omega"], inertia_emulation=False)
+    tail = [s for s in out if s["t"] >= 1.5]
+    om = np.array([s["omega"] for s in out if s["t"] >= 0.5])
+    assert np.max(np.abs(om / ss["omega"] - 1)) < 0.01
+    assert np.mean([s["tsr"] for s in tail]) == pytest.approx(ss["tsr"], rel=0.01)
+    assert np.mean([s["power"] for s in tail]) == pytest.approx(ss["power"], rel=0.03)
+    assert not any(s["tripped"] for s in out)
+
+
+def test_without_compensation_friction_drags_speed_down(rig, small300w):
+    ss = steady_state(small300w, 9.0, 2.0)
+    _, out = _run(rig, 9.0, 2.0, 2.5, omega0=ss["omega"], inertia_emulation=False, compensation=False)
+    assert out[-1]["omega"] < 0.97 * ss["omega"]  # 1–3 N m of friction uncompensated
+
+
+def _apparent_inertia(rig, emu_curve_k, inertia):
+    """Wind step 7 → 10 m/s at t = 1 s; J_eff = ∫(Q_aero − Q_gen) dt / Δω over the next 2 s from the rig's truth."""
+    ports, ctl = rig
+    ev = {}
+
+    def step(e, s):
+        if s["t"] >= 1.0 and "t" not in ev:
+            e.set_wind(10.0)
+            ev["t"], ev["emu"] = time.monotonic(), e
+
+    from windcontrol.models.turbine import load_turbine
+
+    ss = steady_state(load_turbine("small300w"), 7.0, 2.0)
+    _run(rig, 7.0, 2.0, 3.0, omega0=ss["omega"], on_tick=step, inertia_emulation=inertia)
+    h = np.array(ctl.history(ev["t"]))
+    t, w, qg = h[:, 0] - ev["t"], h[:, 1], h[:, 3]
+    curve = ev["emu"].curve
+    qa = np.array([curve.k * curve(x * curve.radius / 10.0) * 100.0 for x in w])
+    m = t <= 1.9
+    return np.trapezoid((qa - qg)[m], t[m]) / (w[m][-1] - w[0])
+
+
+def test_inertia_emulation_matches_turbine_inertia(rig):
+    """With emulation the rig accelerates like J_t = 1.81 kg m², without it like J_rig = 0.864 (both ±5 %:
+    the derivative filter (40 ms) and the meter lag (20 ms) delay the emulated torque at the step)."""
+    j_on = _apparent_inertia(rig, None, True)
+    j_off = _apparent_inertia(rig, None, False)
+    assert j_on == pytest.approx(1.81, rel=0.05)
+    assert j_off == pytest.approx(0.864, rel=0.05)
+
+
+def test_silent_drive_trips_within_three_periods(rig):
+    ports, ctl = rig
+    ev = {}
+
+    def fault(e, s):
+        if s["t"] >= 0.3 and "tick" not in ev:
+            ctl.fault("drive", "silent")
+            ev["tick"], ev["t"] = len(seen), s["t"]
+        seen.append(s)
+
+    seen = []
+    emu, out = _run(rig, 9.0, 2.0, 0.8, omega0=50.0, on_tick=fault)
+    trip_tick = next(i for i, s in enumerate(seen) if s["tripped"])
+    assert trip_tick - ev["tick"] <= 3
+    assert seen[trip_tick]["trip_cause"] == "communication"
+    # the trip latches after the tick's (failed) write; every later tick commands 0
+    assert all(s["torque_cmd"] == 0.0 for s in seen[trip_tick + 1:])
+    # the loop kept running to the end (degraded: a silent drive costs 4 timeouts a tick, so ticks overrun)
+    assert seen[-1]["t"] > 0.7
+
+
+def test_corrupted_checksums_retried_then_tripped(rig):
+    ports, ctl = rig
+
+    def fault(e, s):
+        if abs(s["t"] - 0.2) < 0.006:
+            ctl.fault("drive", "corrupt", 0.3)
+        if abs(s["t"] - 0.8) < 0.006:
+            ctl.fault("drive", "corrupt", 1.0)
+
+    emu, out = _run(rig, 9.0, 2.0, 1.2, omega0=50.0, on_tick=fault)
+    assert emu.drive.counters.checksum_errors > 5
+    assert not any(s["tripped"] for s in out if s["t"] < 0.79)  # retries absorb 30 % corruption
+    assert out[-1]["trip_cause"] == "communication"
+
+
+def test_overrange_meter_never_used_and_overspeed_trip(rig):
+    ports, ctl = rig
+
+    def fault(e, s):
+        if abs(s["t"] - 0.3) < 0.006:
+            ctl.fault("current", "overrange")
+        if abs(s["t"] - 0.9) < 0.006:
+            ctl.set("omega", 120.0)
+
+    emu, out = _run(rig, 9.0, 2.0, 1.2, omega0=50.0, on_tick=fault)
+    assert max(s["current"] for s in out) < 100.0  # 9.9E37 never became a measurement
+    assert emu.meter_errors > 0
+    assert out[-1]["trip_cause"] == "overspeed"
+
+
+def test_timing_statistics(rig):
+    """100 Hz for 1.5 s: mean period within 1 %, p99 period error under 5 ms, at most 5 % of the ticks overrun.
+
+    The issue's target (p99 ≤ 1 ms) is measured by the benchmark; this test runs beside other agents' jobs on a
+    2-core machine (load average ~5 seen), so it only guards against gross scheduling faults.
+    """
+    emu, _ = _run(rig, 9.0, 2.0, 1.5, omega0=50.0)
+    s = emu.stats.summary()
+    assert s["ticks"] + s["overruns"] >= 142
+    assert s["period_mean"] == pytest.approx(0.01, rel=0.01)
+    assert s["period_err_p99"] < 5e-3
+
+
+def test_bad_wind_rejected_loop_unaffected(rig):
+    ports, _ = rig
+    emu = _emu(ports, wind=9.0)
+    try:
+        ans = emu.handle_command({"cmd": "wind", "value": 35.0})
+        assert ans["type"] == "error" and "expected a number in 0–20 m/s, found 35.0" in ans["message"]
+        assert emu.wind == 9.0
+        assert emu.handle_command({"cmd": "fly"})["message"].startswith("command: expected cmd in")
+    finally:
+        _close(emu)
+    with pytest.raises(ConfigError, match="period: expected 0.001–1 s"):
+        EmulatorConfig(period=5.0)
+
+
+def test_loop_process_telemetry_commands_and_kill9_log(rig, tmp_path):
+    """Loop in its own process: telemetry datagrams, a wind command followed, unread telemetry does not stall
+    it, and after kill -9 the CSV log is readable up to its last complete line."""
+    ports, ctl = rig
+    ctl.reset()
+    ctl.set("omega", 50.0)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(10.0)
+    log_path = tmp_path / "loop.csv"
+    spec = LoopProcessSpec("small300w", ports, EmulatorConfig(wind=9.0), str(log_path), sock.getsockname())
+    proc = start_emulator_process(spec)
+    try:
+        sock.recv(65536)  # the loop is up
+        data, addr = sock.recvfrom(65536)
+        sock.sendto(json.dumps({"cmd": "wind", "value": 12.0}).encode(), addr)
+        deadline = time.monotonic() + 3
+        while time.monotonic() < deadline:
+            m = json.loads(sock.recv(65536))
+            if m.get("type") == "sample" and m["wind"] == 12.0:
+                break
+        else:
+            pytest.fail("the loop did not follow the wind command")
+        seq = m["seq"]
+        time.sleep(1.0)  # nobody reads: datagrams pile up / drop, the loop must not stall
+        while True:
+            sock.settimeout(0.2)
+            try:
+                last = json.loads(sock.recv(65536))
+            except TimeoutError:
+                break
+            if last.get("type") == "sample" and last["seq"] > seq + 90:
+                break
+        assert last["seq"] > seq + 90
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.join(5)
+    finally:
+        stop_process(proc)
+        sock.close()
+    with open(log_path, newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][:3] == ["t", "wind", "omega"]
+    complete = [r for r in rows[1:] if len(r) == len(rows[0])]
+    assert len(complete) >= len(rows) - 2 and len(complete) > 100
+    assert float(complete[-1][0]) > 1.0

@@ -1,0 +1,51 @@
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from windcontrol.errors import ConfigError
+from windcontrol.models import wind as W
+from windcontrol.sim import Sensor, simulate, simulate_batch
+
+T, DT = 5.0, 0.01
+LOG = ["omega_r", "omega_g_meas", "pitch", "torque_gen", "power", "wind"]
+
+
+@pytest.fixture(scope="module")
+def winds(nrel5mw):
+    return W.kaimal_batch(14.0, T, DT, list(range(64)), hub_height=nrel5mw.hub_height)
+
+
+def test_batch_over_64_seeds_equals_64_runs(nrel_plant, nrel_ctrl, nrel_act, winds):
+    sens = {"omega_g": Sensor(noise_std=0.005)}
+    x0, u0 = nrel_ctrl.initial_plant_state(nrel_plant, 14.0)
+    kw = dict(duration=T, dt_plant=DT, x0=x0, u0=u0, sensors=sens, actuators=nrel_act, log=LOG)
+    seeds = list(range(100, 164))
+    batch = simulate_batch(nrel_plant, nrel_ctrl, list(winds.values), seeds=seeds, chunk_size=32, **kw)
+    assert batch.batch_size == 64 and batch["omega_r"].shape == (64, 500)
+    assert batch.metadata["seeds"] == seeds
+    for i in range(64):
+        one = simulate(nrel_plant, nrel_ctrl, winds.values[i], seed=seeds[i], **kw)
+        sc = batch.scenario(i)
+        for name in LOG:
+            assert_allclose(sc[name], one[name], rtol=1e-12, atol=1e-12 * np.max(np.abs(one[name])), err_msg=name)
+
+
+def test_common_random_numbers_grid(nrel_plant, nrel_ctrl, nrel_act, winds):
+    """Two controller variants × 3 wind/noise realisations: each variant sees the same realisations."""
+    p0 = nrel_ctrl.params
+    p1 = p0._replace(kp=0.5 * p0.kp, ki=0.5 * p0.ki)
+    x0, u0 = nrel_ctrl.initial_plant_state(nrel_plant, 14.0)
+    kw = dict(duration=T, dt_plant=DT, x0=x0, u0=u0, sensors={"omega_g": Sensor(noise_std=0.005)},
+              actuators=nrel_act, log=LOG)
+    res = simulate_batch(nrel_plant, nrel_ctrl, list(winds.values[:3]), seeds=[7, 8, 9], controller_params=[p0, p1],
+                         common_random_numbers=True, **kw)
+    assert res.batch_size == 6
+    assert res.metadata["batch"]["controller_variant"] == [0, 0, 0, 1, 1, 1]
+    for s in range(3):
+        assert_allclose(res["wind"][s], res["wind"][3 + s])
+        ref = simulate(nrel_plant, nrel_ctrl, winds.values[s], seed=7 + s, controller_params=p1, **kw)
+        assert_allclose(res.scenario(3 + s)["pitch"], ref["pitch"], rtol=1e-12, atol=1e-15)
+    assert not np.allclose(res["pitch"][0], res["pitch"][3])  # the variants differ
+    with pytest.raises(ConfigError, match=r"expected batched inputs of one length .*found \{'seeds': 3, "
+                                          r"'wind': 2\}"):
+        simulate_batch(nrel_plant, nrel_ctrl, list(winds.values[:2]), seeds=[1, 2, 3], **kw)

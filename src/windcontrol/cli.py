@@ -114,19 +114,76 @@ def _run_novak(out: Path, quick: bool, seed: int) -> None:
     console.print(f"Report: [bold]{result.report_path}[/bold]")
 
 
+STUDIES = ("novak1995", "dtd-autotune", "crane")
+
+
 @app.command("study")
 def study_cmd(
-    name: Annotated[str, typer.Argument(help="Study name: novak1995.")],
+    name: Annotated[str, typer.Argument(help=f"Study name: one of {', '.join(STUDIES)}.")],
     out: Annotated[Path, typer.Option(help="Output folder (created).")] = Path("study-out"),
     seed: Annotated[int, typer.Option(help="Seed of every random draw.")] = 1,
     quick: Annotated[bool, typer.Option(help="Reduced sizes (seconds instead of minutes).")] = False,
 ) -> None:
-    """Run an end-to-end study and write its report."""
+    """Run an end-to-end study and write its report (HTML with embedded figures, CSV/JSON numbers)."""
     from windcontrol.errors import ConfigError
 
-    if name != "novak1995":
-        raise ConfigError(f"study: expected one of ['novak1995'], found {name!r}")
-    _run_novak(out, quick=quick, seed=seed)
+    if name not in STUDIES:
+        raise ConfigError(f"study: expected one of {list(STUDIES)}, found {name!r}")
+    if name == "novak1995":
+        _run_novak(out, quick=quick, seed=seed)
+        return
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=console) as prog:
+        task = prog.add_task(f"{name}: starting", total=None)
+
+        def on_stage(stage: str) -> None:
+            prog.update(task, description=f"{name}: {stage} done")
+
+        if name == "dtd-autotune":
+            from windcontrol.studies import dtd_autotune, dtd_autotune_report
+
+            settings = (dtd_autotune_report.StudySettings.quick(seed) if quick else
+                        dtd_autotune_report.StudySettings(autotune=dtd_autotune.AutotuneSettings(seed=seed)))
+            result = dtd_autotune.run(settings, out, progress=on_stage)
+        else:
+            from windcontrol.studies import crane
+
+            settings = crane.CraneSettings.quick(seed=seed) if quick else crane.CraneSettings(seed=seed)
+            result = crane.run(settings, out, progress=on_stage)
+    console.print(f"Report: [bold]{getattr(result, 'report_path', out / 'report.html')}[/bold]")
+
+
+@app.command("identify")
+def identify_cmd(
+    data: Annotated[Path, typer.Argument(help="CSV (header row) or Parquet record.")],
+    input: Annotated[str, typer.Option("--input", help="Input column, e.g. the generator torque \\[N m].")],
+    output: Annotated[str, typer.Option("--output", help="Output column, e.g. omega_g \\[rad/s].")],
+    dt: Annotated[float | None, typer.Option(help="Sample time \\[s] (or give --time).")] = None,
+    time: Annotated[str | None, typer.Option("--time", help="Time column \\[s] instead of --dt.")] = None,
+    model: Annotated[str, typer.Option(help="Model: arx:na,nb,nk | armax:na,nb,nc,nk | oe:nb,nf,nk | "
+                                            "bj:nb,nc,nd,nf,nk | n4sid:order.")] = "armax:3,3,2,1",
+    closed_loop: Annotated[bool, typer.Option("--closed-loop", help="Data taken in closed loop (warns for "
+                                              "methods biased there).")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
+) -> None:
+    """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures."""
+    from windcontrol.ident.cli_support import identify_from_file
+
+    res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop)
+    if as_json:
+        _print_json(res)
+        return
+    table = Table(title=f"{res['model']} (dt = {res['dt']:g} s)")
+    table.add_column("mode")
+    table.add_column("ωn \\[rad/s]")
+    table.add_column("ζ [-]")
+    for i, m in enumerate(res["modes"]):
+        table.add_row(str(i + 1), f"{m['wn_rad_s']:.4g}", f"{m['zeta']:.4g}")
+    console.print(table)
+    console.print(f"fit (simulation) {res['fit_percent']:.1f} %, one-step {res['fit_percent_1step']:.1f} %, "
+                  f"AIC {res['aic']:.4g}; residuals white: {res['residuals_white']}, independent of the input: "
+                  f"{res['residuals_independent_of_input']}")
 
 
 _SUMMARY_ROWS = (  # (key, label, scale, unit)

@@ -62,9 +62,10 @@ def regulation_error(result: Any, omega_rated: float, weights: mpc.TrackingWeigh
 
 
 def nmpc_vs_lqr_eog(turbine: Turbine, *, v_hub: float = 15.0, duration: float = 30.0, t_gust: float = 5.0,
-                    settings: mpc.NMPCSettings | None = None, dt_plant: float = 0.01) -> dict[str, Any]:
+                    settings: mpc.NMPCSettings | None = None, bounds: mpc.InputBounds | None = None,
+                    dt_plant: float = 0.01) -> dict[str, Any]:
     """NMPC and the reference LQR on an IEC EOG (class I B) without actuator limits in the loop (the commands are
-    the controllers' own).
+    the controllers' own; both respect ``bounds``, default the turbine's).
 
     Returns
     -------
@@ -72,7 +73,7 @@ def nmpc_vs_lqr_eog(turbine: Turbine, *, v_hub: float = 15.0, duration: float = 
     tracking_cost`), ``controller`` (the NMPC).
     """
     S = settings or mpc.NMPCSettings()
-    ctrl = mpc.nmpc(turbine, S)
+    ctrl = mpc.nmpc(turbine, S, bounds=bounds)
     w = windmod.eog(v_hub, "B", "I", 2 * turbine.radius, turbine.hub_height, t_gust, duration, dt_plant)
     plant = turbine.plant("full")
     r_n = simulate(plant, ctrl, w, duration=duration, dt_plant=dt_plant, log=_LOG + ["pitch_rate", "tower_x"])

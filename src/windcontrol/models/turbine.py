@@ -458,8 +458,16 @@ def _data_dir() -> Path:
 
 
 def list_turbines() -> list[str]:
-    """Names of the turbines shipped with the package."""
-    return sorted(p.stem for p in _data_dir().glob("*.toml"))
+    """Names of the turbines shipped with the package (the data files with a ``[rotor]`` section; other
+    plants, e.g. the crane, live beside them)."""
+    names = []
+    for p in _data_dir().glob("*.toml"):
+        try:
+            if "rotor" in tomllib.loads(p.read_text()):
+                names.append(p.stem)
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ConfigError(f"{p}: expected a readable TOML data file, found an error ({exc})") from exc
+    return sorted(names)
 
 
 def _format_validation(path: Path, exc: ValidationError) -> str:

@@ -75,3 +75,6 @@ __all__ += [
     "YawController", "YawSettings", "yaw_plant", "yaw_trace",
 ]
 from windcontrol.control import damper  # noqa: E402,F401  (drive-train damper: DampedController, manual_tuning, …)
+
+__all__ += ["ipc", "mpc"]  # predictive and cyclic-pitch control (issue 13)
+from windcontrol.control import ipc, mpc  # noqa: E402

@@ -294,7 +294,9 @@ def periodic_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, 
 
     P = averaged_lqr(plant, turbine, wind, weights=weights, n_psi=4).P[0]
     Ps = np.zeros((n_psi, 10, 10))
-    for rev in range(1, max_revolutions + 1):
+    revolutions = 0
+    for _ in range(max_revolutions):
+        revolutions += 1
         P_start = P.copy()
         for j in range(n_psi * substeps, 0, -1):  # backward from ψ = 2π to 0; fine index 2j ~ ψ at step j
             k1 = rhs(P, (2 * j) % n_fine)
@@ -314,7 +316,7 @@ def periodic_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, 
                           f"found a change of {np.max(np.abs(P - P_start)) / np.max(np.abs(P)):.3g}")
     Bs = B[:: 2 * substeps]
     K = np.einsum("ij,kmj,kml->kil", Ri, Bs, Ps)
-    return IPCDesign(K, xb, u, w, float(wind), "periodic", Ps, rev)
+    return IPCDesign(K, xb, u, w, float(wind), "periodic", Ps, revolutions)
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -438,7 +440,8 @@ def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, 
     Returns
     -------
     dict: ``metrics`` {method: blade_load_metrics over the second half, plus ``lq_cost``: the mean of the design's
-    quadratic criterion (speed, root-moment and pitch deviations from trim, normalised) [-]}, ``results`` {method: SimResult},
+    quadratic criterion (speed, root-moment and pitch deviations from trim, normalised) [-]},
+    ``results`` {method: SimResult},
     ``designs``, ``shear_true`` (V_s, V_c) [m/s] and ``shear_estimate`` (from the collective run) [m/s].
     """
     from windcontrol.sim import simulate

@@ -166,11 +166,14 @@ def identify_cmd(
     closed_loop: Annotated[bool, typer.Option("--closed-loop", help="Data taken in closed loop (warns for "
                                               "methods biased there).")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
+    report: Annotated[Path | None, typer.Option(help="Also write an HTML report (model, modes, validation, "
+                                                     "frequency response over the Welch estimate).")] = None,
 ) -> None:
     """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures."""
     from windcontrol.ident.cli_support import identify_from_file
 
-    res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop)
+    res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop,
+                             report=report)
     if as_json:
         _print_json(res)
         return

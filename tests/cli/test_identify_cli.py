@@ -36,10 +36,13 @@ def record(tmp_path_factory):
     return path, abs(s)
 
 
-def test_identify_json_recovers_resonance(record):
+def test_identify_json_recovers_resonance(record, tmp_path):
     path, wn_true = record
+    rep = tmp_path / "id_report.html"
     r = _run(str(path), "--input", "QE", "--output", "omega_g", "--time", "time", "--model", "armax:3,3,2,1",
-             "--json")
+             "--json", "--report", str(rep))
+    html = rep.read_text()
+    assert html.count('src="data:image/png;base64,') == 1 and "Continuous-time modes" in html
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["dt"] == pytest.approx(0.05)

@@ -75,8 +75,6 @@ def _marker(page) -> tuple[float, float]:
                                " return [d.x[0], d.y[0]]; }"))
 
 
-@pytest.mark.xfail(strict=False, reason="unfinished: under this machine's load the emulate start-up can latch a "
-                   "communication trip and the page check then times out (see the report)")
 def test_page_wind_estop_and_dead_loop(emulate, tmp_path):
     from playwright.sync_api import sync_playwright
 

@@ -167,4 +167,5 @@ def test_cli_unknown_study_and_bad_output(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and "study: expected one of ['novak1995'], found 'nosuch'" in lines[0]
+    assert len(lines) == 1
+    assert "study: expected one of ['novak1995', 'dtd-autotune', 'crane'], found 'nosuch'" in lines[0]

@@ -94,7 +94,7 @@ def summarize(model: object, data: IdData, spec: str) -> dict:
 
 def identify_from_file(path: str | Path, input: str, output: str, dt: float | None = None,
                        time: str | None = None, model: str = "armax:3,3,2,1",
-                       closed_loop: bool = False) -> dict:
+                       closed_loop: bool = False, report: str | Path | None = None) -> dict:
     """Load a CSV/Parquet record, remove the means, fit ``model`` and summarise it.
 
     Parameters
@@ -111,6 +111,9 @@ def identify_from_file(path: str | Path, input: str, output: str, dt: float | No
         Model specification (`parse_model_spec`).
     closed_loop : bool
         Flag the data as closed loop (ARX/OE then warn).
+    report : str or Path, optional
+        Also write a self-contained HTML report there: the model, its modes, the validation figures and the
+        frequency response overlaid on the Welch spectral estimate of the same record.
 
     Returns
     -------
@@ -123,4 +126,32 @@ def identify_from_file(path: str | Path, input: str, output: str, dt: float | No
         raise ConfigError(f"dt: expected a positive sample time [s], found {dt}")
     data = _load(path, input, output, dt, time, closed_loop).detrend("constant")
     est.fit(data)
-    return summarize(est, data, model)
+    out = summarize(est, data, model)
+    if report is not None:
+        _write_report(Path(report), est, data, out, path)
+    return out
+
+
+def _write_report(path: Path, est: object, data: IdData, summary: dict, source: str | Path) -> None:
+    import warnings
+
+    from windcontrol.ident._base import ClosedLoopBiasWarning
+    from windcontrol.ident.spectral import welch_tf
+    from windcontrol.plotting import plot_frequency_overlay
+    from windcontrol.report import Report, writable_folder
+
+    folder = writable_folder(path.parent, "report")
+    rep = Report(f"Identification of {Path(source).name}: {summary['model']}", folder)
+    rep.text(f"{data.y.shape[0]} samples at dt = {data.dt:g} s (means removed). Fit: simulation "
+             f"{summary['fit_percent']:.1f} %, one-step prediction {summary['fit_percent_1step']:.1f} %; "
+             f"AIC {summary['aic']:.4g}, FPE {summary['fpe']:.4g}; residuals white: {summary['residuals_white']}, "
+             f"independent of the input: {summary['residuals_independent_of_input']}.")
+    rep.table([{"mode": i + 1, "wn [rad/s]": m["wn_rad_s"], "zeta [-]": m["zeta"]}
+               for i, m in enumerate(summary["modes"])], caption="Continuous-time modes")
+    with warnings.catch_warnings():  # the spectral overlay is for reference; the model carries the result
+        warnings.simplefilter("ignore", ClosedLoopBiasWarning)
+        spectral = welch_tf(data)
+    fig = plot_frequency_overlay({summary["model"]: est, "spectral (Welch)": spectral},
+                                 title="Model vs non-parametric estimate")
+    rep.figure(fig, path.stem + "_frequency", "Frequency response of the model over the Welch estimate.")
+    rep.write(path.name)

@@ -1,5 +1,9 @@
-"""Wind observers on the shipped turbines. Truth: our own closed-loop lax.scan of the turbine plants with a seeded
-first-order NTM turbulent rotor-effective wind (see windsim.py; the simulator is not written yet)."""
+"""Wind observers on the shipped turbines.
+
+Bottasso's EKF: truth from the closed-loop simulator (`windcontrol.sim.simulate_batch`, nrel5mw full plant, the
+baseline controller) driven by seeded IEC NTM (Kaimal, class A) hub wind through the rotor-effective-wind filter;
+the observer is scored against that rotor-effective wind. Novak's 4-state filter: the region-2 two-mass loop of
+windsim.py with first-order turbulence (the model the filter is designed on)."""
 
 from __future__ import annotations
 
@@ -30,8 +34,7 @@ def _rms(e):
 
 @pytest.fixture(scope="module")
 def nrel_closed_loop():
-    winds = np.stack([windsim.wind_series(8.0, N, DT, 11), windsim.wind_series(16.0, N, DT, 12)])
-    t, xs, sensors = windsim.simulate("nrel5mw", winds, DT, seed=13)
+    t, winds, xs, sensors = windsim.simulate_ntm("nrel5mw", (8.0, 16.0), N, DT, seeds=(11, 12), noise_seed=13)
     assert np.all(np.isfinite(xs))
     return t, winds, xs, sensors
 
@@ -46,9 +49,9 @@ def _run_bottasso(obs, sensors):
 def test_bottasso_ekf_wind_rms_below_bound_at_8_and_16_mps(nrel_closed_loop):
     """Bound 0.5 m/s RMS (rotor-effective wind, 300 s scored) at 8 and 16 m/s in NTM class A turbulence.
 
-    Measured here: 0.27 m/s at 8 m/s and 0.40 m/s at 16 m/s. Most of the error is the lag of the τ = 0.2 s
-    derivative filter against a first-order wind with no rotor averaging: std(V(t) − V(t − τ)) =
-    σ1 √(2 (1 − e^(−τV/L))) ≈ 0.18 m/s at 8 m/s and 0.39 m/s at 16 m/s.
+    Measured here: 0.21 m/s at 8 m/s and 0.20 m/s at 16 m/s (simulator truth, rotor-effective wind). Most of the
+    error is the lag of the τ = 0.2 s derivative filter on the torque balance; the bound leaves 2.4× margin for
+    other seeds and sensor noise.
     """
     t, winds, xs, sensors = nrel_closed_loop
     p = t.params
@@ -77,8 +80,8 @@ def test_bottasso_without_pitch_good_in_region_2_only(nrel_closed_loop):
     assert float(obs.pitch_fixed) == p.pitch_fine and float(obs.inertia) == p.J_t + p.J_g
     err = np.asarray(_run_bottasso(obs, sensors).wind_eff) - winds
     rms = np.sqrt(np.mean(err[:, SCORE] ** 2, axis=1))
-    # 8 m/s: measured 0.33 m/s (the gusts above rated pitch the blades now and then); 16 m/s: ignoring the pitch
-    # reads the pitched rotor's low torque as a low wind — several m/s off
+    # 8 m/s: measured 0.21 m/s (stays at fine pitch); 16 m/s: ignoring the pitch reads the pitched rotor's low
+    # torque as a low wind — measured 5.2 m/s off
     assert rms[0] < 0.5
     assert rms[1] > 2.0
 

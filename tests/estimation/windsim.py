@@ -1,4 +1,7 @@
-"""Test-only closed-loop truth for the wind observers (the simulator `windcontrol.sim` is not written yet).
+"""Test-only closed-loop truth for the wind observers.
+
+`simulate_ntm` runs the package's simulator (baseline controller, full plant) in Kaimal NTM rotor-effective wind.
+The older helpers below step a plant directly for the two-mass region-2 loop of Novak's filter:
 
 The turbine's own plant (`load_turbine(name).plant(...)`) is stepped with `rk4_step` under `lax.scan`, with
 a seeded rotor-effective wind: mean + first-order (Markov) turbulence with the IEC NTM standard deviation
@@ -59,6 +62,37 @@ def initial_state(t: windcontrol.models.turbine.Turbine, v: float) -> np.ndarray
             return float(aero.torque_aero(p.cp_model, w, v, b, p.radius, p.rho)) - tg
         pitch = scipy.optimize.brentq(excess, 0.0, 0.6)
     return np.array([w, w, tg / p.K_s, pitch, 0.0, tg, 0.0, 0.0])
+
+
+def simulate_ntm(name: str, means: tuple[float, ...], n: int, dt: float, seeds: tuple[int, ...], noise_seed: int):
+    """Closed loop of ``name``'s full plant with the baseline controller (``windcontrol.sim.simulate_batch``) in
+    seeded IEC NTM class-A Kaimal turbulence through the rotor-effective-wind filter, one scenario per mean wind.
+
+    Returns the turbine, the rotor-effective winds (B, n) [m/s], the states (B, n, 8) and noisy sensors
+    (B, n, 3) = [omega_g, torque_gen, pitch] (noise std 1e-3 rad/s, 0.5 % of rated torque, 0.1°).
+    """
+    from windcontrol.control.baseline import baseline_controller
+    from windcontrol.models import wind as W
+    from windcontrol.sim import simulate_batch
+
+    t = turbine(name)
+    plant = t.plant("full")
+    winds = np.stack([W.rotor_effective(W.kaimal(v, (n - 1) * dt, dt, s, hub_height=t.hub_height,
+                                                 turbulence_class="A"), t.radius).values[:n]
+                      for v, s in zip(means, seeds, strict=True)])
+    ctrl = baseline_controller(t, dt)
+    # every scenario starts from its own mean wind's operating point: one run each (batch of 1), same compilation
+    names = list(plant.state_names)
+    runs = []
+    for w in winds:
+        x0, u0 = ctrl.initial_plant_state(plant, float(w[0]))
+        runs.append(simulate_batch(plant, ctrl, [w], duration=n * dt, dt_plant=dt, seeds=[0], x0=x0, u0=u0,
+                                   log=names))
+    xs = np.stack([np.stack([r[nm][0] for nm in names], axis=-1) for r in runs])
+    rng = np.random.default_rng(noise_seed)
+    noise = rng.normal(size=xs.shape[:2] + (3,)) * np.array([1e-3, 0.005 * t.rated_torque, np.deg2rad(0.1)])
+    sensors = np.stack([xs[..., 1], xs[..., 5], xs[..., 3]], axis=-1) + noise
+    return t, winds, xs, sensors
 
 
 def simulate(name: str, winds: np.ndarray, dt: float, seed: int):

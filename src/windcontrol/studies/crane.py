@@ -503,14 +503,9 @@ def run(settings: CraneSettings, out: str | Path, progress: Callable[[str], None
 
     if not isinstance(settings, CraneSettings):
         raise ConfigError(f"settings: expected CraneSettings, found {type(settings).__name__}")
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(f"out: expected a writable folder, found {out} ({exc.strerror})") from exc
+    from windcontrol.report import writable_folder
+
+    out = writable_folder(out)
     done = progress or (lambda name: None)
     spec = spec or load_crane(settings.plant)
     res = CraneResult(settings)

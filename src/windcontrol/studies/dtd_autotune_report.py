@@ -181,14 +181,9 @@ def run(settings: StudySettings, out: str | Path, progress: Callable[[str], None
     settings : StudySettings;  out : output folder (created; must be writable)
     progress : called with a short description after each variant and stage (the library never prints)
     """
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(f"out: expected a writable folder, found {out} ({exc.strerror})") from exc
+    from windcontrol.report import writable_folder
+
+    out = writable_folder(out)
     done = progress or (lambda name: None)
     base = load_turbine("nrel5mw")
     s = settings

@@ -72,6 +72,12 @@ def _shipped_plants():
             u = np.array([0.5 * t.rated_torque if i.startswith("torque") else 0.05 for i in pl.input_names])
             d = np.array([9.0 if dn == "wind" else 0.6 * t.rated_torque for dn in pl.disturbance_names])
             out.append((pl, x, u, d, 0.01))
+    # the shipped crane swing plant (forwarder_swing) at an interior operating point (no pressure limit active)
+    from windcontrol.models.hydraulic import load_crane
+
+    crane = load_crane("forwarder_swing")
+    out.append((crane.plant(), np.array([80e5, 30e5, 0.05, 0.02]), np.array([2e-5, -1.5e-5]),
+                np.array([0.0, crane.mass_nominal]), 0.01))
     return out
 
 

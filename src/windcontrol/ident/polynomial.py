@@ -138,10 +138,9 @@ class _Polynomial:
             g = J.T @ eps
             H = J.T @ J
             dH = np.maximum(np.diag(H), 1e-12 * max(np.max(np.diag(H)), 1e-300))
-            try:
-                gn = scipy.linalg.solve(H + 1e-12 * np.diag(dH), g, assume_a="pos")
-            except (np.linalg.LinAlgError, ValueError):
-                gn = np.linalg.lstsq(H, g, rcond=None)[0]
+            # Gauss–Newton direction for the convergence test by least squares on J itself (SVD): stable where
+            # JᵀJ is ill-conditioned (near-cancelling poles/zeros), where solving the normal equations is not.
+            gn = np.linalg.lstsq(J, eps, rcond=None)[0]
             decrement = float(g @ gn) / max(cost, 1e-300)
             if decrement < tol:
                 return theta, eps, J, it - 1

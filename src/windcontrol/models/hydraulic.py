@@ -32,7 +32,6 @@ the fixed ratio) and the two chamber pressures, each with sensor noise (see :met
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -44,6 +43,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, mo
 
 from windcontrol.errors import ConfigError
 from windcontrol.models.plant import Plant
+from windcontrol.models.units import format_validation_error, read_toml, to_si
 
 __all__ = ["HydraulicParams", "CraneSpec", "load_crane", "crane_derivatives", "crane_outputs", "crane_plant",
            "valve_flow", "lowest_pressure", "appendix_a", "reference_pressures", "STATE_NAMES", "OUTPUT_NAMES"]
@@ -199,39 +199,8 @@ def reference_pressures(prm: HydraulicParams, v: Any, F_l: Any, p_c: float) -> t
 # ------------------------------------------------------------------------------------------------------
 # Plant file
 # ------------------------------------------------------------------------------------------------------
-_UNITS: dict[str, dict[str, float]] = {
-    "pressure": {"pa": 1.0, "kpa": 1e3, "mpa": 1e6, "gpa": 1e9, "bar": 1e5},
-    "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
-    "area": {"m2": 1.0, "mm2": 1e-6, "cm2": 1e-4},
-    "volume": {"m3": 1.0, "l": 1e-3, "dm3": 1e-3, "cm3": 1e-6},
-    "mass": {"kg": 1.0, "t": 1e3},
-    "damping": {"ns/m": 1.0, "kns/m": 1e3},
-    "density": {"kg/m3": 1.0},
-    "conductance": {"m3/(spa)": 1.0, "m3/spa": 1.0},
-    "ratio": {"rad/m": 1.0, "deg/m": math.pi / 180},
-    "angle": {"rad": 1.0, "deg": math.pi / 180},
-    "dimensionless": {"": 1.0, "-": 1.0},
-}
-
-
 def _to_si(value: object, dim: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | str):
-        raise ValueError(f"expected a number or '<number> <unit>', found {value!r}")
-    if isinstance(value, int | float):
-        x = float(value)
-    else:
-        parts = value.strip().split(maxsplit=1)
-        try:
-            number = float(parts[0])
-        except (ValueError, IndexError):
-            raise ValueError(f"expected '<number> <unit>', found {value!r}") from None
-        unit = parts[1].lower().replace(" ", "").replace("^", "").replace("²", "2").replace("³", "3") \
-            if len(parts) > 1 else ""
-        table = _UNITS[dim]
-        if unit not in table:
-            raise ValueError(f"expected a unit of {dim} among {sorted(k for k in table if k) or ['-']}, "
-                             f"found {parts[1] if len(parts) > 1 else ''!r}")
-        x = number * table[unit]
+    x = to_si(value, dim)
     if not math.isfinite(x):
         raise ValueError(f"expected a finite number, found {value!r}")
     return x
@@ -259,7 +228,7 @@ class CylinderSection(_Section):
     stroke: _q("length")
     dead_volume_1: _q("volume")
     dead_volume_2: _q("volume")
-    friction: _q("damping", positive=False)
+    friction: _q("lin_damping", positive=False)
 
     @model_validator(mode="after")
     def _rod(self) -> CylinderSection:
@@ -301,7 +270,7 @@ class LoadSection(_Section):
     mass_min: _q("mass")
     mass_max: _q("mass")
     mass_nominal: _q("mass")
-    angle_ratio: _q("ratio")
+    angle_ratio: _q("angle_per_length")
 
     @model_validator(mode="after")
     def _range(self) -> LoadSection:
@@ -391,22 +360,6 @@ class CraneSpec:
                 "angle": Sensor(noise_std=s.angle_noise)}
 
 
-def _format(path: Path, exc: ValidationError) -> str:
-    e = exc.errors()[0]
-    loc = ".".join(str(x) for x in e["loc"]) or "<file>"
-    msg = e["msg"].removeprefix("Value error, ")
-    if e["type"] == "missing":
-        return f"{path}: field '{loc}': expected a value, found none (missing)"
-    if e["type"] == "extra_forbidden":
-        return f"{path}: field '{loc}': expected no such field (unknown), found {e.get('input')!r}"
-    if msg.startswith("field '"):
-        sub = msg.split("'")[1]
-        return f"{path}: field '{loc}.{sub}': {msg.split(': ', 1)[1]}"
-    if "found" in msg:
-        return f"{path}: field '{loc}': {msg}"
-    return f"{path}: field '{loc}': {msg}, found {e.get('input')!r}"
-
-
 def _params(f: CraneFile) -> HydraulicParams:
     c, fl, v = f.cylinder, f.fluid, f.valves
     A1 = math.pi / 4 * c.bore**2
@@ -434,14 +387,9 @@ def load_crane(name_or_path: str | Path = "forwarder_swing") -> CraneSpec:
         if not p.exists():
             raise ConfigError(f"crane: expected a shipped plant name ('forwarder_swing') or a .toml path, found "
                               f"{str(name_or_path)!r}")
-    try:
-        raw = tomllib.loads(p.read_text())
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read crane plant file ({exc.strerror})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: expected valid TOML, found a syntax error ({exc})") from exc
+    raw = read_toml(p, "crane plant file")
     try:
         spec = CraneFile.model_validate(raw)
     except ValidationError as exc:
-        raise ConfigError(_format(p, exc)) from None
+        raise ConfigError(format_validation_error(p, exc)) from None
     return CraneSpec(spec, _params(spec), p)

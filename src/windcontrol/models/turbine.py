@@ -32,7 +32,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, mo
 from windcontrol.errors import ConfigError
 from windcontrol.models import aero, drivetrain, generator, pitch, tower
 from windcontrol.models.plant import Plant
-from windcontrol.models.units import UnitError, to_si
+from windcontrol.models.units import UnitError, format_validation_error, read_toml, to_si
 
 __all__ = ["Turbine", "TurbineParams", "load_turbine", "list_turbines", "TurbineFile"]
 
@@ -470,19 +470,6 @@ def list_turbines() -> list[str]:
     return sorted(names)
 
 
-def _format_validation(path: Path, exc: ValidationError) -> str:
-    e = exc.errors()[0]
-    loc = ".".join(str(x) for x in e["loc"]) or "<file>"
-    msg = e["msg"].removeprefix("Value error, ")
-    if e["type"] == "missing":
-        return f"{path}: field '{loc}': expected a value, found none (missing)"
-    if e["type"] == "extra_forbidden":
-        return f"{path}: field '{loc}': expected no such field (unknown), found {e.get('input')!r}"
-    if "found" in msg:
-        return f"{path}: field '{loc}': {msg}"
-    return f"{path}: field '{loc}': {msg}, found {e.get('input')!r}"
-
-
 def _merge(base: dict, over: dict) -> dict:
     out = dict(base)
     for k, v in over.items():
@@ -527,16 +514,11 @@ def load_turbine(name_or_path: str | Path, variant: str | None = None) -> Turbin
             raise ConfigError(f"turbine: expected a shipped name among {list_turbines()} or a .toml path, "
                               f"found {str(name_or_path)!r}")
         p = cand
-    try:
-        raw = tomllib.loads(p.read_text())
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read turbine file ({exc.strerror})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: expected valid TOML, found a syntax error ({exc})") from exc
+    raw = read_toml(p, "turbine file")
     try:
         base = TurbineFile.model_validate(raw)
     except ValidationError as exc:
-        raise ConfigError(_format_validation(p, exc)) from None
+        raise ConfigError(format_validation_error(p, exc)) from None
     chosen = variant if variant is not None else base.default_variant
     if chosen is not None:
         if chosen not in base.variants:
@@ -549,8 +531,8 @@ def load_turbine(name_or_path: str | Path, variant: str | None = None) -> Turbin
         try:
             spec = TurbineFile.model_validate(merged)
         except ValidationError as exc:
-            raise ConfigError(_format_validation(p, exc).replace(": field '", f": variant '{chosen}': field '", 1)) \
-                from None
+            msg = format_validation_error(p, exc).replace(": field '", f": variant '{chosen}': field '", 1)
+            raise ConfigError(msg) from None
     else:
         spec = base
     cp_model = _build_cp(spec.aero, p.parent, p)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["UNITS", "to_si", "UnitError"]
+__all__ = ["UNITS", "to_si", "UnitError", "read_toml", "format_validation_error"]
 
 _PI = math.pi
 
@@ -35,6 +35,11 @@ UNITS: dict[str, dict[str, float]] = {
     "resistance": {"ohm": 1.0, "Ω": 1.0},
     "inductance": {"h": 1.0, "mh": 1e-3},
     "slip_stiffness": {"nms/rad": 1.0},
+    "pressure": {"pa": 1.0, "kpa": 1e3, "mpa": 1e6, "gpa": 1e9, "bar": 1e5},
+    "area": {"m2": 1.0, "mm2": 1e-6, "cm2": 1e-4},
+    "volume": {"m3": 1.0, "l": 1e-3, "dm3": 1e-3, "cm3": 1e-6},
+    "conductance": {"m3/(spa)": 1.0, "m3/spa": 1.0},
+    "angle_per_length": {"rad/m": 1.0, "deg/m": _PI / 180},
 }
 
 SI_NAME = {
@@ -42,7 +47,8 @@ SI_NAME = {
     "angular_frequency": "rad/s", "torque": "N m", "torque_rate": "N m/s", "rot_stiffness": "N m/rad",
     "rot_damping": "N m s/rad", "power": "W", "speed": "m/s", "time": "s", "density": "kg/m^3",
     "lin_stiffness": "N/m", "lin_damping": "N s/m", "dimensionless": "-", "emf_constant": "V s/rad",
-    "resistance": "ohm", "inductance": "H", "slip_stiffness": "N m s/rad",
+    "resistance": "ohm", "inductance": "H", "slip_stiffness": "N m s/rad", "pressure": "Pa", "area": "m^2",
+    "volume": "m^3", "conductance": "m^3/(s Pa)", "angle_per_length": "rad/m",
 }
 
 
@@ -84,3 +90,39 @@ def to_si(value: object, dimension: str) -> float:
         found = parts[1] if len(parts) > 1 else ""
         raise UnitError(f"expected a unit of {dimension} among {accepted}, found {found!r}")
     return number * table[unit]
+
+
+def read_toml(path, what: str) -> dict:
+    """Parse a TOML data file, or raise ConfigError naming the file (unreadable or a syntax error).
+
+    Parameters
+    ----------
+    path : Path   the file;  what : what it is, for the message (``"turbine file"``)
+    """
+    import tomllib
+
+    from windcontrol.errors import ConfigError
+
+    try:
+        return tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read {what} ({exc.strerror})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: expected valid TOML, found a syntax error ({exc})") from exc
+
+
+def format_validation_error(path, exc) -> str:
+    """One line from a pydantic ``ValidationError``: the file, the dotted field, what was expected and found."""
+    e = exc.errors()[0]
+    loc = ".".join(str(x) for x in e["loc"]) or "<file>"
+    msg = e["msg"].removeprefix("Value error, ")
+    if e["type"] == "missing":
+        return f"{path}: field '{loc}': expected a value, found none (missing)"
+    if e["type"] == "extra_forbidden":
+        return f"{path}: field '{loc}': expected no such field (unknown), found {e.get('input')!r}"
+    if msg.startswith("field '"):  # a model validator naming a sub-field
+        sub = msg.split("'")[1]
+        return f"{path}: field '{loc}.{sub}': {msg.split(': ', 1)[1]}" if loc != "<file>" else f"{path}: {msg}"
+    if "found" in msg:
+        return f"{path}: field '{loc}': {msg}"
+    return f"{path}: field '{loc}': {msg}, found {e.get('input')!r}"

@@ -178,16 +178,18 @@ def test_bad_wind_rejected_loop_unaffected(rig):
         EmulatorConfig(period=5.0)
 
 
-def test_loop_process_telemetry_commands_and_kill9_log(rig, tmp_path):
+@pytest.mark.parametrize("log_name", ["loop.csv", "loop.parquet"])
+def test_loop_process_telemetry_commands_and_kill9_log(rig, tmp_path, log_name):
     """Loop in its own process: telemetry datagrams, a wind command followed, unread telemetry does not stall
-    it, and after kill -9 the CSV log is readable up to its last complete line."""
+    it, and after kill -9 the log is readable: the CSV up to its last complete line, the Parquet folder up to its
+    last flush (at most 1 s lost; every part reads back)."""
     ports, ctl = rig
     ctl.reset()
     ctl.set("omega", 50.0)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(10.0)
-    log_path = tmp_path / "loop.csv"
+    log_path = tmp_path / log_name
     spec = LoopProcessSpec("small300w", ports, EmulatorConfig(wind=9.0), str(log_path), sock.getsockname())
     proc = start_emulator_process(spec)
     try:
@@ -217,6 +219,19 @@ def test_loop_process_telemetry_commands_and_kill9_log(rig, tmp_path):
     finally:
         stop_process(proc)
         sock.close()
+    if log_name.endswith(".parquet"):
+        from windcontrol.emulator.parquet_log import read_parquet_log
+
+        df = read_parquet_log(log_path)
+        assert list(df.columns[:3]) == ["t", "wind", "omega"]
+        # flushes every 1 s, each part written by a thread in well under 0.5 s ⇒ at most 1.5 s lost before the
+        # last sample the loop sent (≈ the kill); ≥ 2 s ran, so at least one flush (≈ 1 s, ~100 samples at 100 Hz,
+        # give or take the loop jitter at the flush instant) is on disk
+        assert float(df["t"].iloc[-1]) >= float(last["t"]) - 1.5
+        assert len(df) >= 90
+        assert np.all(np.diff(df["t"].to_numpy()) > 0)
+        assert (df["wind"] == 12.0).any()
+        return
     with open(log_path, newline="") as f:
         rows = list(csv.reader(f))
     assert rows[0][:3] == ["t", "wind", "omega"]

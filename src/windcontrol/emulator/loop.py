@@ -203,7 +203,8 @@ class Emulator:
     turbine : windcontrol.models.turbine.Turbine   the emulated turbine (cp model, R, ρ, J_t; J_rig from its rig)
     drive : Drive;  current_meter, voltage_meter : Meter (RMS phase current [A], line-to-line voltage [V])
     config : EmulatorConfig
-    log_path : path of the CSV log (appended, line-buffered), optional
+    log_path : path of the log, optional: ``*.parquet`` → a folder of Parquet parts flushed once a second by a
+        writer thread (a crash loses at most the last second); any other name → a line-buffered CSV (appended)
     telemetry : (host, port) to send datagrams to, optional
     """
 
@@ -239,7 +240,12 @@ class Emulator:
         self.last: dict[str, float | str] = {}
         self._log_file = None
         self._log = None
-        if log_path is not None:
+        self._plog = None
+        if log_path is not None and Path(log_path).suffix == ".parquet":
+            from windcontrol.emulator.parquet_log import ParquetLog
+
+            self._plog = ParquetLog(log_path, LOG_SIGNALS)  # a folder of parts, flushed once a second
+        elif log_path is not None:
             fresh = not Path(log_path).exists() or Path(log_path).stat().st_size == 0
             self._log_file = open(log_path, "a", buffering=1, newline="")  # noqa: SIM115  (closed in close())
             self._log = csv.writer(self._log_file)
@@ -400,6 +406,8 @@ class Emulator:
         return sample
 
     def _record(self, sample: dict) -> None:
+        if self._plog is not None:
+            self._plog.append(sample)
         if self._log is not None:
             self._log.writerow([f"{sample[k]:.6g}" if isinstance(sample[k], float) else sample[k]
                                 for k in LOG_SIGNALS])
@@ -465,6 +473,9 @@ class Emulator:
         if self._log_file is not None:
             self._log_file.close()
             self._log_file = None
+        if self._plog is not None:
+            self._plog.close()
+            self._plog = None
         self._sock.close()
 
 

@@ -105,6 +105,24 @@ def test_velocity_estimators(result):
     assert ekf["rms_before_deg_s"] < 1.0 and ekf["rms_after_deg_s"] < 1.0
 
 
+def test_kalman_good_at_fixed_inertia_poor_when_it_changes(result):
+    """SPEC §7: the Kalman filter at fixed (design) inertia is good while the true mass is the design mass — within
+    10 % of the known-inertia EKF and < 1 deg/s — and poor after the mass steps down to the minimum: over 2× its
+    own error before and over 10× the known-inertia EKF's (observed, seed 1 quick: 0.38 → 1.69 deg/s; known-inertia
+    EKF 0.38 / 0.02). The stationary filter linearised once at x0 is shown for reference only: its large error
+    before the step (~9 deg/s) comes from braking the heavy mass against the supply/relief pressures (valves out
+    of pressure compensation), so only its smallness after the step is checked."""
+    rows = result.estimators["rows"]
+    kf = _row(rows, estimator="Kalman (fixed inertia)")
+    ekf = _row(rows, estimator="EKF (known inertia)")
+    assert kf["rms_before_deg_s"] < 1.0
+    assert kf["rms_before_deg_s"] < 1.1 * ekf["rms_before_deg_s"]
+    assert kf["rms_after_deg_s"] > 2.0 * kf["rms_before_deg_s"]
+    assert kf["rms_after_deg_s"] > 10.0 * ekf["rms_after_deg_s"]
+    lin = _row(rows, estimator="Kalman (linearised once at x0)")
+    assert lin["rms_after_deg_s"] < 1.0
+
+
 def test_mass_estimation_ekf_vs_rls(result):
     """EKF with the mass as a state converges (RMS error < 20 % while operated) and stays bounded in the
     quiet stretch (< 20 %); RLS is unreliable there: its quiet-stretch error exceeds the EKF's by 3×."""

@@ -390,7 +390,13 @@ def _meas(r) -> tuple[dict[str, np.ndarray], np.ndarray]:
 
 
 def estimator_study(spec: CraneSpec, s: CraneSettings, d: Designs) -> dict[str, Any]:
-    """Velocity estimates of the five estimators on one closed-loop record, mass stepping down (stage 4)."""
+    """Velocity estimates of the estimators on one closed-loop record, mass stepping down (stage 4).
+
+    "Kalman (fixed inertia)" is the filter on the source's model with the design mass, re-linearised at the
+    estimate (see ``crane_control``); "Kalman (linearised once at x0)" is the stationary filter on the model
+    linearised at the first sample, shown for reference: it fails where braking the heavy design mass drives a
+    chamber to the supply/relief pressure (valve no longer pressure-compensated), not because of the inertia.
+    """
     lo, _ = spec.mass_range
     ratio = spec.params.angle_ratio
     n = round(s.sequence_time / s.dt_ctrl)
@@ -408,7 +414,8 @@ def estimator_study(spec: CraneSpec, s: CraneSettings, d: Designs) -> dict[str, 
     before, after = (r.time > 1.0) & (r.time < t_change), r.time >= t_change + 0.5
     rows = []
     est = {"differentiated + 20 rad/s": rep.v_diff, "Kalman (fixed inertia)": rep.v_kf,
-           "EKF (known inertia)": rep.v_ekf_known, "EKF (mass state)": rep.v_ekf_mass}
+           "Kalman (linearised once at x0)": rep.v_kf_linear, "EKF (known inertia)": rep.v_ekf_known,
+           "EKF (mass state)": rep.v_ekf_mass}
     for name, v in est.items():
         e = (v - r["v"]) * ratio / DEG
         rows.append({"estimator": name, "rms_before_deg_s": _rms(e[before]), "rms_after_deg_s": _rms(e[after])})

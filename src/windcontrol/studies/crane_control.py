@@ -21,6 +21,15 @@ Estimator in the loop: an EKF (``estimation.ekf_params``) on ``[p1, p2, x, v, m]
 ``[p1, p2, x, mask·m_meas]``: ``mask = 1`` is the EKF with known varying inertia, ``mask = 0`` the EKF with the
 mass as a random-walk state. The other estimators (differentiation + 20 rad/s low-pass, fixed-inertia Kalman
 filter, RLS for the mass) are replayed on the logged measurements (:func:`replay_estimators`).
+
+Kalman filter at fixed inertia. The source's filter "good at fixed inertia, poor when it changes" is read here as
+the Kalman filter on the source's model with the *design* inertia, linearised at the current estimate every
+sample (``crane_ekf(..., fixed_mass=True)``: the mass state is pinned to the design mass — no mass measurement,
+no random walk, zero prior variance). A stationary Kalman filter on one linearisation at the first sample
+(:func:`_kf_fixed`) is replayed as well, for reference: on data of its own linear model it is near-optimal
+(≈0.36 deg/s RMS on the quick seed-1 inputs, as good as the EKF), but with the heavy design mass the braking
+pressures reach the supply (pressure compensator out of Δp) and relief settings, where ``q = k u`` no longer
+holds, and its error there is tens of deg/s — it measures the valve saturation, not the inertia.
 """
 
 from __future__ import annotations
@@ -269,8 +278,10 @@ def _no_outputs(x, u, d, p):
 
 
 def crane_ekf(spec: CraneSpec, dt: float, x0: Sequence[float], m0: float, *, known_mass: bool,
-              q_v: float = 1e-5, q_p: float = 2e4, q_m: float = 5e3, substeps: int = 1) -> EKFParams:
-    """EKF with known varying inertia (``known_mass=True``) or with the mass as a random-walk state.
+              q_v: float = 1e-5, q_p: float = 2e4, q_m: float = 5e3, substeps: int = 1,
+              fixed_mass: bool = False) -> EKFParams:
+    """EKF with known varying inertia (``known_mass=True``) or with the mass as a random-walk state; with
+    ``fixed_mass=True`` the Kalman filter at fixed inertia (mass pinned to ``m0``, re-linearised every sample).
 
     Parameters
     ----------
@@ -283,7 +294,11 @@ def crane_ekf(spec: CraneSpec, dt: float, x0: Sequence[float], m0: float, *, kno
     q_p : process-noise std of each pressure per sample [Pa] (unmodelled flows)
     q_m : random-walk std of the mass per sample [kg]
     substeps : RK4 sub-steps per sample
+    fixed_mass : pin the mass state to ``m0``: no mass measurement, no random walk, zero prior variance
+        (overrides ``known_mass`` and ``q_m``)
     """
+    if fixed_mass:
+        known_mass, q_m = False, 0.0
     s = spec.spec.sensors
     lo, hi = spec.mass_range
     prm = _nominal(spec.params)
@@ -292,7 +307,8 @@ def crane_ekf(spec: CraneSpec, dt: float, x0: Sequence[float], m0: float, *, kno
     R = np.diag([(s.pressure_noise / P_SCALE) ** 2, (s.pressure_noise / P_SCALE) ** 2,
                  (s.angle_noise / spec.params.angle_ratio) ** 2, (0.01 * lo / M_SCALE) ** 2])
     z0 = np.array([x0[0] / P_SCALE, x0[1] / P_SCALE, x0[2], x0[3], m0 / M_SCALE])
-    P0 = np.diag([(2e5 / P_SCALE) ** 2, (2e5 / P_SCALE) ** 2, 1e-6, 1e-4, ((hi - lo) / M_SCALE / 2) ** 2])
+    m_var0 = 0.0 if fixed_mass else ((hi - lo) / M_SCALE / 2) ** 2
+    P0 = np.diag([(2e5 / P_SCALE) ** 2, (2e5 / P_SCALE) ** 2, 1e-6, 1e-4, m_var0])
     Qa = np.zeros((5, 5))
     Qa[:4, :4] = Q
     Qa[4, 4] = (q_m / M_SCALE) ** 2
@@ -402,10 +418,15 @@ class CraneController:
 # Offline replay of the estimators on logged measurements
 # ------------------------------------------------------------------------------------------------------
 class EstimatorReplay(NamedTuple):
-    """Velocity estimates [m/s] of each estimator and mass estimates [kg] of EKF (mass state) and RLS."""
+    """Velocity estimates [m/s] of each estimator and mass estimates [kg] of EKF (mass state) and RLS.
+
+    ``v_kf`` is the Kalman filter at fixed (design) inertia, re-linearised at the estimate; ``v_kf_linear`` the
+    stationary Kalman filter on one linearisation at the first sample (reference only, see module docstring).
+    """
 
     v_diff: np.ndarray
     v_kf: np.ndarray
+    v_kf_linear: np.ndarray
     v_ekf_known: np.ndarray
     v_ekf_mass: np.ndarray
     m_ekf: np.ndarray
@@ -414,7 +435,8 @@ class EstimatorReplay(NamedTuple):
 
 
 def _kf_fixed(spec: CraneSpec, dt: float, m: float, x0: np.ndarray) -> KalmanParams:
-    """Stationary Kalman filter on the scaled 4-state linear model at fixed mass ``m`` [kg]."""
+    """Stationary Kalman filter on the scaled 4-state model linearised once at ``x0`` (zero velocity and
+    input) at fixed mass ``m`` [kg]; valid only while the valves stay pressure-compensated (``q = k u``)."""
     prm = spec.params
     ss = linearize(spec.plant(), x0, [0.0, 0.0], [0.0, m])
     Ts = np.diag([P_SCALE, P_SCALE, 1.0, 1.0])
@@ -439,7 +461,7 @@ def replay_estimators(spec: CraneSpec, dt: float, meas: dict[str, np.ndarray], u
     dt : controller sample time [s]
     meas : ``{"p1", "p2", "angle", "m_eq", "F_l"}`` measured records (n,) [Pa, Pa, rad, kg, N]
     u_applied : (n, 2) command applied over [k, k+1) [m²]
-    m_design : mass of the fixed-inertia Kalman filter [kg]
+    m_design : mass of the fixed-inertia Kalman filters [kg]
     m0 : initial mass guess of EKF (mass state) and RLS [kg]
     cutoff : low-pass bandwidth of the differentiated position [rad/s]
     rls_cutoff : bandwidth of the low-pass chain of the RLS regressor (acceleration) and output (force) [rad/s]
@@ -455,13 +477,14 @@ def replay_estimators(spec: CraneSpec, dt: float, meas: dict[str, np.ndarray], u
     x0 = np.array([meas["p1"][0], meas["p2"][0], x[0], 0.0])
     kf = _kf_fixed(spec, dt, m_design, x0)
     y_kf = np.stack([(meas["p1"] - x0[0]) / P_SCALE, (meas["p2"] - x0[1]) / P_SCALE, x - x0[2]], axis=1)
-    v_kf = _scan_kf(kf, jnp.asarray(y_kf), jnp.asarray(u_prev / spec.u_max)) + x0[3]
+    v_kf_linear = _scan_kf(kf, jnp.asarray(y_kf), jnp.asarray(u_prev / spec.u_max)) + x0[3]
     outs = {}
-    for known in (True, False):
-        ek = crane_ekf(spec, dt, x0, meas["m_eq"][0] if known else m0, known_mass=known)
+    uu = np.concatenate([u_prev, meas["F_l"][:, None]], axis=1)
+    for key in ("known", "mass", "fixed"):
+        m_init = meas["m_eq"][0] if key == "known" else (m_design if key == "fixed" else m0)
+        ek = crane_ekf(spec, dt, x0, m_init, known_mass=key == "known", fixed_mass=key == "fixed")
         y = np.stack([meas["p1"] / P_SCALE, meas["p2"] / P_SCALE, x, ek.p[1] * meas["m_eq"] / M_SCALE], axis=1)
-        uu = np.concatenate([u_prev, meas["F_l"][:, None]], axis=1)
-        outs[known] = np.asarray(_scan_ekf(ek, jnp.asarray(y), jnp.asarray(uu)))
+        outs[key] = np.asarray(_scan_ekf(ek, jnp.asarray(y), jnp.asarray(uu)))
     # RLS on m a = A1 p1 − A2 p2 − Bp v − F_l, every signal through the same low-pass chain
     b = float(np.exp(-rls_cutoff * dt))
     v_r = _lowpass(dx, b)
@@ -472,8 +495,8 @@ def replay_estimators(spec: CraneSpec, dt: float, meas: dict[str, np.ndarray], u
     rp = rls_params(1, forgetting=rls_lambda0, gamma=rls_gamma, theta0=[m0 / M_SCALE], P0=0.5 * rls_gamma)
     th, lam = _scan_rls(rp, jnp.asarray(acc * M_SCALE / f_scale), jnp.asarray(force / f_scale))
     del n
-    return EstimatorReplay(v_diff, np.asarray(v_kf), outs[True][:, 3], outs[False][:, 3],
-                           outs[False][:, 4] * M_SCALE, np.asarray(th) * M_SCALE, np.asarray(lam))
+    return EstimatorReplay(v_diff, outs["fixed"][:, 3], np.asarray(v_kf_linear), outs["known"][:, 3],
+                           outs["mass"][:, 3], outs["mass"][:, 4] * M_SCALE, np.asarray(th) * M_SCALE, np.asarray(lam))
 
 
 def _lowpass(x: np.ndarray, a: float) -> np.ndarray:

@@ -150,6 +150,12 @@ def write_report(res: Any, spec: CraneSpec, out: Path) -> Path:
               "sequence.csv")
     rep.figure(fig_sequence(res.inertia), "sequence", "Operator sequence, changing mass")
     rep.heading("Velocity estimation")
+    rep.text("Kalman (fixed inertia): the filter on the source's model with the design mass, re-linearised at the "
+             "current estimate every sample — before the step the true mass is the design mass, after it the "
+             "mass is the minimum one. Kalman (linearised once at x0): the stationary filter on the model "
+             "linearised at the first sample, for reference; its error comes from the braking pressures reaching "
+             "the supply/relief settings (the valves leave pressure compensation, q = k·u fails), not from the "
+             "inertia.")
     rep.table(res.estimators["rows"], "Velocity-estimate error before and after the mass step", "estimators.csv")
     rep.figure(fig_estimators(res.estimators), "estimators", "Velocity estimates")
     rep.heading("Mass estimation")

@@ -114,7 +114,7 @@ def _run_novak(out: Path, quick: bool, seed: int) -> None:
     console.print(f"Report: [bold]{result.report_path}[/bold]")
 
 
-STUDIES = ("novak1995", "dtd-autotune", "crane")
+STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator")
 
 
 @app.command("study")
@@ -146,6 +146,12 @@ def study_cmd(
             settings = (dtd_autotune_report.StudySettings.quick(seed) if quick else
                         dtd_autotune_report.StudySettings(autotune=dtd_autotune.AutotuneSettings(seed=seed)))
             result = dtd_autotune.run(settings, out, progress=on_stage)
+        elif name == "emulator":
+            from windcontrol.studies import emulator_validation
+
+            settings = (emulator_validation.ValidationSettings.quick(seed) if quick
+                        else emulator_validation.ValidationSettings(seed=seed))
+            result = emulator_validation.run(settings, out, progress=on_stage)
         else:
             from windcontrol.studies import crane
 

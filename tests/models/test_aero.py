@@ -156,3 +156,16 @@ def test_non_uniform_grid_rejected_and_resampling_offered():
         aero.CpTable(np.array([1.0, 2.0, 4.0, 5.0]), np.array([0.0]), np.ones(4))
     t = aero.CpTable.resampled([1.0, 2.0, 4.0, 5.0], [0.0], [0.1, 0.3, 0.35, 0.2])
     assert t.tsr.size == 8
+
+
+def test_single_pitch_table_under_vmap_and_cp_max():
+    """A fixed-pitch (one-column) table works under vmap (the slice start must be of one integer type) and its
+    cp maximum is found: here a parabola cp = 0.4 − 0.01 (λ − 6)² sampled on a uniform grid, whose cubic
+    interpolant reproduces it exactly (Catmull–Rom is exact for quadratics away from the ends)."""
+    tsr = np.linspace(2.0, 10.0, 17)
+    t = aero.CpTable(tsr, np.array([0.0]), 0.4 - 0.01 * (tsr - 6.0) ** 2)
+    lam = jnp.linspace(3.0, 9.0, 5)
+    assert_allclose(np.asarray(jax.vmap(lambda x: t.cp(x, 0.0))(lam)), 0.4 - 0.01 * (np.asarray(lam) - 6) ** 2,
+                    rtol=1e-12)
+    cpm, lam_opt, _ = aero.find_cp_max(t, pitch=0.0)
+    assert_allclose([cpm, lam_opt], [0.4, 6.0], rtol=1e-8)

@@ -173,7 +173,7 @@ class CpTable:
             block = jax.lax.dynamic_slice(table, (ix, iy), (4, 4))
             # elementwise products + sum fuse inside jitted loops; tiny dots do not (2x slower per RK4 step)
             return jnp.sum(wx[:, None] * block * wy[None, :])
-        block = jax.lax.dynamic_slice(table, (ix, 0), (4, 1))[:, 0]
+        block = jax.lax.dynamic_slice(table, (ix, jnp.int32(0)), (4, 1))[:, 0]
         return jnp.sum(wx * block)
 
     def cp(self, tsr: Array, pitch: Array) -> Array:

@@ -4,7 +4,8 @@ Every controller measures generator speed only (``omega_g``, low-speed side [rad
 torque (``torque_gen``, low-speed side [N m]). All follow :class:`~windcontrol.control.base.DiscreteController`:
 ``init(params) -> state``, ``step(params, state, measurement, t) -> (state, command)``, pure JAX.
 
-Each has a **lower speed limit**: below ``omega_min`` the torque is capped by the optimal-λ law K ω². For
+Each has a **lower speed limit**: below ``omega_min`` the torque is capped by the optimal-λ law K ω² (the cap fades
+out over the next 10 % of speed, so nothing chatters at the limit). For
 λ < λ_opt the aero torque exceeds K ω² (cp/λ³ decreases with λ), so the cap always accelerates the rotor back
 and prevents the stall run-away that a too-low power-loss penalty causes (Novak Fig. 14). ``omega_min = 0``
 switches the guard off.
@@ -46,10 +47,20 @@ def tustin(Ac: np.ndarray, Bc: np.ndarray, Cc: np.ndarray, Dc: np.ndarray, dt: f
 
 
 def guard_torque(torque: jnp.ndarray, omega_g: jnp.ndarray, k_opt: float, omega_min: float,
-                 torque_max: float) -> jnp.ndarray:
-    """Apply the lower speed limit (cap by K ω² below ``omega_min`` [rad/s]) and clip to [0, torque_max] [N m]."""
-    capped = jnp.where(omega_g < omega_min, jnp.minimum(torque, k_opt * omega_g**2), torque)
-    return jnp.clip(capped, 0.0, torque_max)
+                 torque_max: float, band: float = 0.1) -> jnp.ndarray:
+    """Apply the lower speed limit and the torque limits [N m].
+
+    Below ``omega_min`` [rad/s] the torque is capped by K ω²; between ``omega_min`` and ``(1 + band)·omega_min``
+    the cap fades out linearly, so the controller does not chatter between its own command and K ω² when the
+    rotor sits at the limit. ``omega_min = 0`` switches the guard off. A rotor at standstill or turning backwards
+    gets no generator torque; the result is clipped to [0, torque_max].
+    """
+    cap = k_opt * omega_g**2
+    width = band * omega_min
+    s = jnp.where(omega_min > 0, jnp.clip((omega_g - omega_min) / jnp.where(width > 0, width, 1.0), 0.0, 1.0), 1.0)
+    limited = jnp.minimum(torque, cap + s * jnp.maximum(torque - cap, 0.0))
+    limited = jnp.where(omega_g > 0, limited, 0.0)
+    return jnp.clip(limited, 0.0, torque_max)
 
 
 def _check_common(dt: float, k_opt: float, omega_min: float, torque_max: float) -> None:

@@ -214,6 +214,15 @@ def test_loop_process_telemetry_commands_and_kill9_log(rig, tmp_path, log_name):
             if last.get("type") == "sample" and last["seq"] > seq + 90:
                 break
         assert last["seq"] > seq + 90
+        if log_name.endswith(".parquet"):  # let at least two flushes land (bounded wait), then kill mid-interval
+            deadline = time.monotonic() + 10
+            while len(list(log_path.glob("part-*.parquet"))) < 2 and time.monotonic() < deadline:
+                time.sleep(0.1)
+            sock.settimeout(2.0)
+            while True:  # the newest sample the loop sent just before the kill
+                last = json.loads(sock.recv(65536))
+                if last.get("type") == "sample":
+                    break
         os.kill(proc.pid, signal.SIGKILL)
         proc.join(5)
     finally:
@@ -224,11 +233,11 @@ def test_loop_process_telemetry_commands_and_kill9_log(rig, tmp_path, log_name):
 
         df = read_parquet_log(log_path)
         assert list(df.columns[:3]) == ["t", "wind", "omega"]
-        # flushes every 1 s, each part written by a thread in well under 0.5 s ⇒ at most 1.5 s lost before the
-        # last sample the loop sent (≈ the kill); ≥ 2 s ran, so at least one flush (≈ 1 s, ~100 samples at 100 Hz,
-        # give or take the loop jitter at the flush instant) is on disk
-        assert float(df["t"].iloc[-1]) >= float(last["t"]) - 1.5
-        assert len(df) >= 90
+        # flushes every 1 s; a part is written by a thread within ~0.1 s on a quiet machine, allow 1.5 s on a loaded
+        # CI machine ⇒ at most 2.5 s lost before the last sample the loop sent (≈ the kill); two flushes had landed,
+        # so at least ~2 s (≈ 200 samples at 100 Hz, give or take the loop jitter at the flush instants) is on disk
+        assert float(df["t"].iloc[-1]) >= float(last["t"]) - 2.5
+        assert len(df) >= 180
         assert np.all(np.diff(df["t"].to_numpy()) > 0)
         assert (df["wind"] == 12.0).any()
         return

@@ -244,7 +244,7 @@ class Emulator:
         if log_path is not None and Path(log_path).suffix == ".parquet":
             from windcontrol.emulator.parquet_log import ParquetLog
 
-            self._plog = ParquetLog(log_path, LOG_SIGNALS)  # a folder of parts, flushed once a second
+            self._plog = ParquetLog(log_path, LOG_SIGNALS, text_columns=("trip_cause",))  # parts, flushed each second
         elif log_path is not None:
             fresh = not Path(log_path).exists() or Path(log_path).stat().st_size == 0
             self._log_file = open(log_path, "a", buffering=1, newline="")  # noqa: SIM115  (closed in close())

@@ -32,10 +32,12 @@ class ParquetLog:
     ----------
     folder : log folder (created; parts ``part-NNNNNN.parquet``; an existing log is appended to)
     columns : column names, in order
-    flush_every : flush interval [s] (the most a crash can lose)
+    flush_every : flush interval [s] (the most a crash can lose, plus the time to write one part)
+    text_columns : columns stored as strings; all others as float64 (one schema for every part)
     """
 
-    def __init__(self, folder: str | Path, columns: tuple[str, ...], flush_every: float = 1.0) -> None:
+    def __init__(self, folder: str | Path, columns: tuple[str, ...], flush_every: float = 1.0,
+                 text_columns: tuple[str, ...] = ()) -> None:
         if not flush_every > 0:
             raise ConfigError(f"flush_every: expected a positive interval [s], found {flush_every}")
         self.folder = Path(folder)
@@ -47,6 +49,7 @@ class ParquetLog:
         import pyarrow.parquet  # noqa: F401  (import the engine now, not on the first flush inside the loop)
 
         self.columns = tuple(columns)
+        self.text_columns = frozenset(text_columns)
         self.flush_every = float(flush_every)
         parts = sorted(self.folder.glob("part-*.parquet"))
         self._next = int(parts[-1].stem.split("-")[1]) + 1 if parts else 0
@@ -79,11 +82,14 @@ class ParquetLog:
             final = self.folder / f"part-{idx:06d}.parquet"
             tmp = self.folder / f".part-{idx:06d}.parquet.tmp"
             try:
-                pd.DataFrame(rows, columns=list(self.columns)).to_parquet(tmp, index=False)
+                df = pd.DataFrame(rows, columns=list(self.columns))
+                for c in self.columns:
+                    df[c] = df[c].astype(str) if c in self.text_columns else pd.to_numeric(df[c]).astype(float)
+                df.to_parquet(tmp, index=False)
                 with open(tmp, "rb") as f:
                     os.fsync(f.fileno())
                 os.replace(tmp, final)
-            except OSError as exc:  # the loop must not die for its log; say so loudly
+            except (OSError, ValueError, TypeError) as exc:  # the loop must not die for its log; say so loudly
                 log.error("parquet log: could not write %s: %s", final, exc)
 
     def close(self) -> None:

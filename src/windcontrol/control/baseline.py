@@ -36,6 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from windcontrol.errors import ConfigError, DesignError
+from windcontrol.linear.operating import bisect
 from windcontrol.models import aero
 
 __all__ = ["BaselineSettings", "BaselineParams", "BaselineState", "BaselineController", "baseline_controller"]
@@ -232,16 +233,8 @@ def torque_law(p: BaselineParams, omega: Array, beta_prev: Array) -> Array:
     return jnp.clip(q, 0.0, p.torque_max)
 
 
-def _bisect(f, lo: Array, hi: Array, n: int = 60) -> Array:
-    """Bisection (traceable) for ``f`` positive at ``lo`` and negative at ``hi`` (elementwise)."""
-    def body(_, lh):
-        a, b = lh
-        mid = 0.5 * (a + b)
-        pos = f(mid) > 0
-        return jnp.where(pos, mid, a), jnp.where(pos, b, mid)
-
-    a, b = jax.lax.fori_loop(0, n, body, (lo, hi))
-    return 0.5 * (a + b)
+def _bisect(f, lo: Array, hi: Array) -> Array:
+    return bisect(f, lo, hi, n=60)
 
 
 @jax.jit

@@ -29,6 +29,7 @@ import scipy.linalg
 from windcontrol.control.lq import dlqe, lqr
 from windcontrol.errors import ConfigError, DesignError
 from windcontrol.linear.operating import OperatingSchedule, check_winds, operating_schedule
+from windcontrol.linear.operating import lerp_uniform as _lerp
 from windcontrol.models import aero
 
 __all__ = ["MIMOLQRSettings", "MIMOLQRParams", "MIMOLQRState", "MIMOLQR", "mimo_lqr", "reduced_derivatives"]
@@ -135,14 +136,6 @@ class MIMOLQRState(NamedTuple):
     started: Array
 
 
-def _lerp_rows(table: Array, x0: Array, dx: Array, x: Array) -> Array:
-    n = table.shape[0]
-    s = jnp.clip((x - x0) / dx, 0.0, n - 1.0)
-    i = jnp.minimum(jnp.floor(s).astype(jnp.int32), n - 2)
-    w = s - i
-    return table[i] + w * (table[i + 1] - table[i])
-
-
 @dataclass(frozen=True, eq=False)
 class MIMOLQR:
     """Wind-scheduled MIMO LQR with the constant-gain EKF (DiscreteController protocol). Build with :func:`mimo_lqr`.
@@ -176,20 +169,20 @@ class MIMOLQR:
         v0 = jnp.where(y[1] > p.inv_pitch[0] + 0.005, jnp.interp(y[1], p.inv_pitch, p.inv_pitch_wind),
                        jnp.interp(y[0], p.inv_omega, p.inv_omega_wind))
         v_guess = jnp.where(first, v0, jnp.clip(state.v_m, p.wind_lo, p.wind_hi))
-        x_g = _lerp_rows(p.x_star, p.wind0, p.dwind, v_guess)
+        x_g = _lerp(p.x_star, p.wind0, p.dwind, v_guess)
         z_init = jnp.concatenate([x_g.at[2].set(y[0]).at[3].set(y[1]).at[5].set(y[2]).at[0].set(y[3]),
                                   v_guess[None]])
         z_pred = jnp.where(first, z_init, _rk4(state.z, state.u, p.model, self.dt))
         v_m0 = jnp.where(first, v_guess, state.v_m)
-        L = _lerp_rows(p.L, p.wind0, p.dwind, v_m0)
+        L = _lerp(p.L, p.wind0, p.dwind, v_m0)
         innov = y - jnp.stack([z_pred[2], z_pred[3], z_pred[5], z_pred[0]])
         z = z_pred + L @ innov
         z = z.at[6].set(jnp.clip(z[6], p.wind_lo, p.wind_hi))
         v_m = jnp.where(first, v_guess, p.alpha_m * state.v_m + (1 - p.alpha_m) * z[6])
-        xs = _lerp_rows(p.x_star, p.wind0, p.dwind, v_m)
-        us = _lerp_rows(p.u_star, p.wind0, p.dwind, v_m)
-        K = _lerp_rows(p.K, p.wind0, p.dwind, v_m)
-        r3 = _lerp_rows(p.region3, p.wind0, p.dwind, v_m)
+        xs = _lerp(p.x_star, p.wind0, p.dwind, v_m)
+        us = _lerp(p.u_star, p.wind0, p.dwind, v_m)
+        K = _lerp(p.K, p.wind0, p.dwind, v_m)
+        r3 = _lerp(p.region3, p.wind0, p.dwind, v_m)
         e = z[2] - xs[2]
         xi = state.xi + self.dt * (r3 * e - (1 - r3) * state.xi * p.leak)
         dx = jnp.concatenate([z[:6] - xs, xi[None]])

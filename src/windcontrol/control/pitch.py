@@ -48,6 +48,7 @@ import scipy.stats
 from windcontrol.control.baseline import BaselineController, BaselineParams, baseline_controller, torque_law
 from windcontrol.errors import ConfigError, DesignError
 from windcontrol.linear.operating import OperatingSchedule, check_winds, operating_schedule
+from windcontrol.linear.operating import lerp_uniform as _lerp
 
 __all__ = ["PIDGains", "pole_placement_pi", "PIDParams", "PIDState", "WindScheduledPID", "wind_scheduled_pid",
            "CostWeights", "smooth_del", "rollout", "PIDOptimisation", "optimize_pid", "evaluate_pid",
@@ -174,14 +175,6 @@ class PIDState(NamedTuple):
     pitch_cmd: Array
     torque_cmd: Array
     started: Array
-
-
-def _lerp(table: Array, x0: Array, dx: Array, x: Array) -> Array:
-    n = table.shape[0]
-    s = jnp.clip((x - x0) / dx, 0.0, n - 1.0)
-    i = jnp.minimum(jnp.floor(s).astype(jnp.int32), n - 2)
-    w = s - i
-    return table[i] + w * (table[i + 1] - table[i])
 
 
 @dataclass(frozen=True, eq=False)

@@ -135,7 +135,19 @@ def check_winds(turbine: Any, winds: Any, field_name: str = "winds") -> np.ndarr
     return v
 
 
-def _bisect(f, lo, hi, n: int = 80):
+def lerp_uniform(table, x0, dx, x):
+    """Rows of ``table`` (axis 0 on the uniform grid ``x0 + k dx``) linearly interpolated at ``x`` by index
+    arithmetic (jit/vmap safe); the end rows are held outside the grid."""
+    n = table.shape[0]
+    s = jnp.clip((x - x0) / dx, 0.0, n - 1.0)
+    i = jnp.minimum(jnp.floor(s).astype(jnp.int32), n - 2)
+    w = s - i
+    return table[i] + w * (table[i + 1] - table[i])
+
+
+def bisect(f, lo, hi, n: int = 80):
+    """Bisection for ``f`` positive at ``lo`` and negative at ``hi``, elementwise and traceable (``n`` halvings
+    under ``lax.fori_loop``; no data-dependent control flow, so it jits and vmaps)."""
     def body(_, ab):
         a, b = ab
         mid = 0.5 * (a + b)
@@ -151,7 +163,7 @@ def _region3_pitch(cp_model: Any, w_r, q_r, winds, beta_lo, beta_hi, radius, rho
     qa = jax.vmap(lambda b, v: aero.torque_aero(cp_model, w_r, v, b, radius, rho))
     lo = jnp.full_like(winds, beta_lo)
     hi = jnp.full_like(winds, beta_hi)
-    beta = _bisect(lambda b: qa(b, winds) - q_r, lo, hi)
+    beta = bisect(lambda b: qa(b, winds) - q_r, lo, hi)
     # two Newton polishes (the bisection already brackets to ~1e-24 rad; these remove its last-bit bias)
     dq = jax.vmap(jax.grad(lambda b, v: aero.torque_aero(cp_model, w_r, v, b, radius, rho)))
     for _ in range(2):
@@ -171,7 +183,7 @@ def _aero_all(cp_model: Any, omega, winds, pitch, radius, rho):
 
 @jax.jit
 def _rated_wind(cp_model: Any, w_r, q_r, pitch, lo, hi, radius, rho):
-    return _bisect(lambda v: q_r - aero.torque_aero(cp_model, w_r, v, pitch, radius, rho), lo, hi)
+    return bisect(lambda v: q_r - aero.torque_aero(cp_model, w_r, v, pitch, radius, rho), lo, hi)
 
 
 def rated_wind(turbine: Any) -> float:

@@ -49,3 +49,40 @@ def test_common_random_numbers_grid(nrel_plant, nrel_ctrl, nrel_act, winds):
     with pytest.raises(ConfigError, match=r"expected batched inputs of one length .*found \{'seeds': 3, "
                                           r"'wind': 2\}"):
         simulate_batch(nrel_plant, nrel_ctrl, list(winds.values[:2]), seeds=[1, 2, 3], **kw)
+
+
+def test_per_scenario_initial_state(nrel_plant, nrel_ctrl, nrel_act):
+    """A sweep over mean wind speeds: ``x0="operating_point"`` starts every scenario at its own equilibrium, the
+    same as three single runs with their default x0; an explicit (B, n) x0 array equals single runs with each row."""
+    means = [8.0, 14.0, 20.0]
+    records = [np.full(int(T / DT) + 1, v) for v in means]
+    kw = dict(duration=T, dt_plant=DT, actuators=nrel_act, log=LOG)
+    res = simulate_batch(nrel_plant, nrel_ctrl, records, x0="operating_point", **kw)
+    for i, v in enumerate(means):
+        one = simulate(nrel_plant, nrel_ctrl, records[i], **kw)
+        for name in LOG:  # same arithmetic in one vmap as in single runs: 1e-12 as in the seed test above
+            assert_allclose(res.scenario(i)[name], one[name], rtol=1e-12, atol=1e-12 * np.max(np.abs(one[name])),
+                            err_msg=f"{name} at {v} m/s")
+    # in equilibrium at steady wind the speed stays put; a shared 14 m/s start would not at 8 m/s
+    assert np.ptp(res["omega_r"][0]) < 1e-3 * np.mean(res["omega_r"][0])
+    pairs = [nrel_ctrl.initial_plant_state(nrel_plant, v) for v in (9.0, 9.0, 16.0)]
+    x0 = np.stack([p[0] for p in pairs])
+    u0 = np.stack([p[1] for p in pairs])
+    x0[1, 0] *= 1.05  # scenario 1: 5 % over-speed start on the same wind as scenario 0
+    res2 = simulate_batch(nrel_plant, nrel_ctrl, [records[0]] * 3, x0=x0, u0=u0, **kw)
+    for i in range(3):
+        one = simulate(nrel_plant, nrel_ctrl, records[0], x0=x0[i], u0=u0[i], **kw)
+        assert_allclose(res2.scenario(i)["omega_r"], one["omega_r"], rtol=1e-12)
+    assert not np.allclose(res2["omega_r"][0], res2["omega_r"][1])
+
+
+def test_per_scenario_initial_state_bad_input(nrel_plant, nrel_ctrl):
+    rec = [np.full(11, 9.0)] * 2
+    kw = dict(duration=0.1, dt_plant=DT)
+    x_ok = nrel_ctrl.initial_plant_state(nrel_plant, 9.0)[0]
+    with pytest.raises(ConfigError, match=r"found \{'wind': 2, 'x0': 3\}"):
+        simulate_batch(nrel_plant, nrel_ctrl, rec, x0=np.stack([x_ok] * 3), **kw)
+    with pytest.raises(ConfigError, match=r"x0\[1\]: expected \d+ finite values"):
+        simulate_batch(nrel_plant, nrel_ctrl, rec, x0=np.stack([x_ok, np.full_like(x_ok, np.nan)]), **kw)
+    with pytest.raises(ConfigError, match=r"x0: expected an array or 'operating_point', found 'trim'"):
+        simulate_batch(nrel_plant, nrel_ctrl, rec, x0="trim", **kw)

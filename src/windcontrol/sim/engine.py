@@ -637,6 +637,42 @@ def _take(dyn: _Dyn, in_axes: _Dyn, idx: np.ndarray) -> _Dyn:
                   for v, ax in zip(dyn, in_axes, strict=True)])
 
 
+def _check_vector(row: Any, n: int, name: str, plant: Plant) -> np.ndarray:
+    names = plant.state_names if name.startswith("x0") else plant.input_names
+    v = np.asarray(row, dtype=float).reshape(-1)
+    if v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise ConfigError(f"{name}: expected {n} finite values {list(names)}, found {np.asarray(row).tolist()}")
+    return v
+
+
+def _initial_batch(plant: Plant, controller: Any, x0: Any, u0: Any, winds: list | None, wind: Any,
+                   dt_plant: float) -> tuple[list | None, list | None]:
+    """Per-scenario initial states/inputs (None where one value is shared)."""
+    x0_list = u0_list = None
+    if isinstance(x0, str):
+        if x0 != "operating_point":
+            raise ConfigError(f"x0: expected an array or 'operating_point', found {x0!r}")
+        init = getattr(controller, "initial_plant_state", None)
+        if init is None:
+            raise ConfigError("x0: expected a controller with initial_plant_state for 'operating_point', found "
+                              f"{type(controller).__name__}")
+        records = winds if winds is not None else [wind]
+        pairs = [init(plant, float(wind_samples(w, 1, dt_plant, plant.n_disturbances, f"wind[{i}]")[0, 0]))
+                 for i, w in enumerate(records)]
+        x0_list = [p[0] for p in pairs]
+        if u0 is None:
+            u0_list = [p[1] for p in pairs]
+        if winds is None:  # one record: every scenario starts at the same point
+            x0 = x0_list[0]
+            u0 = u0_list[0] if u0_list is not None else u0
+            x0_list = u0_list = None
+    elif x0 is not None and np.ndim(x0) == 2:
+        x0_list = list(np.asarray(x0, dtype=float))
+    if u0 is not None and not isinstance(u0, str) and np.ndim(u0) == 2:
+        u0_list = list(np.asarray(u0, dtype=float))
+    return x0_list, u0_list
+
+
 def _stack(items: Sequence[Any]) -> Any:
     return jax.tree_util.tree_map(lambda *a: jnp.stack([jnp.asarray(v) for v in a]), *items)
 
@@ -657,6 +693,11 @@ def simulate_batch(plant: Plant, controller: Any, wind: Any, *, duration: float,
         One record shared by all scenarios, or one per scenario [m/s]. (For a plant with several disturbances pass
         a list of (n, n_d) arrays.) The default ``x0`` is the controller's operating point at the first record's
         first sample, for every scenario.
+    x0, u0 : array (n_x,) / (n_u,), array (B, n_x) / (B, n_u), or ``"operating_point"``, optional
+        One initial plant state/input shared by all scenarios, one per scenario (batched like ``wind`` and
+        ``seeds``: zipped, or one per realisation with ``common_random_numbers``), or ``x0="operating_point"``:
+        each scenario starts at the controller's operating point at its own wind record's first sample (a sweep
+        over mean wind speeds then starts every scenario in equilibrium). ``u0`` follows ``x0`` unless given.
     seeds : sequence of int, optional
         Sensor-noise seed per scenario (default: 0 for all).
     controller_params : pytree with a leading batch axis, or a list of pytrees, optional
@@ -687,6 +728,7 @@ def simulate_batch(plant: Plant, controller: Any, wind: Any, *, duration: float,
         winds = [SimpleNamespace(values=row, dt=wind.dt, t0=getattr(wind, "t0", 0.0)) for row in wind.values]
     elif isinstance(wind, list | tuple) or (np.ndim(wind) == 2 and not hasattr(wind, "values")):
         winds = list(wind)
+    x0_list, u0_list = _initial_batch(plant, controller, x0, u0, winds, wind, dt_plant)
     plist = None
     if controller_params is not None:
         if isinstance(controller_params, list | tuple) and not hasattr(controller_params, "_fields"):
@@ -695,8 +737,8 @@ def simulate_batch(plant: Plant, controller: Any, wind: Any, *, duration: float,
             leaves = jax.tree_util.tree_leaves(controller_params)
             nb = int(np.shape(leaves[0])[0]) if leaves else 0
             plist = [jax.tree_util.tree_map(lambda a, i=i: a[i], controller_params) for i in range(nb)]
-    sizes = {k: len(v) for k, v in (("seeds", seeds), ("wind", winds), ("controller_params", plist))
-             if v is not None}
+    sizes = {k: len(v) for k, v in (("seeds", seeds), ("wind", winds), ("x0", x0_list), ("u0", u0_list),
+                                    ("controller_params", plist)) if v is not None}
     if not sizes:
         raise ConfigError("simulate_batch: expected at least one batched input (seeds, wind records or "
                           "controller_params), found none")
@@ -724,7 +766,8 @@ def simulate_batch(plant: Plant, controller: Any, wind: Any, *, duration: float,
                 raise ConfigError(f"seeds: expected non-negative integers, found {s!r}")
     # one prepared scenario fixes the static structure; the batched leaves replace its dynamic arguments
     first_wind = winds[0] if winds is not None else wind
-    prep = _prepare(plant, controller, first_wind, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0,
+    prep = _prepare(plant, controller, first_wind, duration=duration, dt_plant=dt_plant,
+                    x0=x0_list[0] if x0_list is not None else x0, u0=u0_list[0] if u0_list is not None else u0,
                     sensors=sensors, actuators=actuators, log=log, decimation=decimation,
                     seed=seed_list[0] if seed_list else 0, controller_params=plist[0] if plist else None,
                     metadata=metadata)
@@ -740,6 +783,11 @@ def simulate_batch(plant: Plant, controller: Any, wind: Any, *, duration: float,
         keys = jnp.stack([jax.random.PRNGKey(s) for s in seed_list])
         dyn = dyn._replace(key=keys[jnp.asarray(s_idx)])
         axes["key"] = 0
+    for name, rows, n in (("x0", x0_list, plant.n_states), ("u0", u0_list, plant.n_inputs)):
+        if rows is not None:
+            arr = np.stack([_check_vector(r, n, f"{name}[{i}]", plant) for i, r in enumerate(rows)])
+            dyn = dyn._replace(**{name: jnp.asarray(arr[s_idx])})
+            axes[name] = 0
     if plist is not None:
         dyn = dyn._replace(ctrl_params=_stack([plist[i] for i in p_idx]))
         axes["ctrl_params"] = 0

@@ -126,3 +126,29 @@ def test_fuzz_parsers_only_raise_device_errors():
             except DeviceError:
                 pass
     assert accepted > 0  # untouched prefixes of valid frames still decode
+
+
+def test_with_retries_counts_each_kind_and_names_the_attempts():
+    from windcontrol.emulator.devices.base import DeviceCounters, with_retries
+    from windcontrol.errors import DeviceError
+
+    c = DeviceCounters()
+    failures = iter([DeviceError("drive: timeout after 50 ms"), DeviceError("drive: checksum 0x12, found 0x13")])
+
+    def once():
+        exc = next(failures, None)
+        if exc is not None:
+            raise exc
+        return 42.0
+
+    assert with_retries(c, 2, "read 03.03", once) == 42.0
+    assert c.as_dict() == {"requests": 3, "timeouts": 1, "checksum_errors": 1, "naks": 0, "parse_errors": 0,
+                           "retries": 2}
+    c2 = DeviceCounters()
+
+    def nak():
+        raise DeviceError("drive: write 04.08: NAK")
+
+    with pytest.raises(DeviceError, match=r"NAK \(after 2 attempts\)"):
+        with_retries(c2, 1, "write 04.08", nak)
+    assert (c2.naks, c2.requests, c2.retries) == (2, 2, 1)

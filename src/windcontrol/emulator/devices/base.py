@@ -14,14 +14,18 @@ import select
 import termios
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import TypeVar
 
 import serial
 
 from windcontrol.errors import ConfigError, DeviceError
 
-__all__ = ["Drive", "Meter", "SerialLink", "DeviceCounters"]
+__all__ = ["Drive", "Meter", "SerialLink", "DeviceCounters", "with_retries"]
 
 log = logging.getLogger(__name__)
+
+T = TypeVar("T")
 
 
 class DeviceCounters:
@@ -45,6 +49,40 @@ class DeviceCounters:
     def as_dict(self) -> dict[str, int]:
         """The counters as a plain dict."""
         return {k: getattr(self, k) for k in self.__slots__}
+
+    def count(self, exc: DeviceError) -> None:
+        """Count one failed attempt by its kind (timeout, checksum, NAK, anything else = parse error)."""
+        text = str(exc)
+        if "timeout" in text:
+            self.timeouts += 1
+        elif "checksum" in text:
+            self.checksum_errors += 1
+        elif "NAK" in text:
+            self.naks += 1
+        else:
+            self.parse_errors += 1
+
+
+def with_retries(counters: DeviceCounters, retries: int, what: str, once: Callable[[], T]) -> T:
+    """``once()`` tried up to ``retries + 1`` times; every attempt and failure is counted in ``counters``.
+
+    Raises
+    ------
+    DeviceError
+        The last attempt's error, with the number of attempts appended.
+    """
+    last: DeviceError | None = None
+    for attempt in range(retries + 1):
+        counters.requests += 1
+        if attempt:
+            counters.retries += 1
+        try:
+            return once()
+        except DeviceError as exc:
+            counters.count(exc)
+            last = exc
+            log.debug("%s attempt %d failed: %s", what, attempt + 1, exc)
+    raise DeviceError(f"{last} (after {retries + 1} attempts)") from last
 
 
 class SerialLink:

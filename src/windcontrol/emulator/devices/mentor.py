@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import serial
 
-from windcontrol.emulator.devices.base import DeviceCounters, Drive, SerialLink
+from windcontrol.emulator.devices.base import DeviceCounters, Drive, SerialLink, with_retries
 from windcontrol.errors import ConfigError, DeviceError
 
 __all__ = [
@@ -272,31 +272,6 @@ class MentorDrive(Drive):
                                 parity=serial.PARITY_EVEN if framing == "7E1" else serial.PARITY_NONE)
 
     # -- transactions --------------------------------------------------------------------------------
-    def _count(self, exc: DeviceError) -> None:
-        text = str(exc)
-        if "timeout" in text:
-            self.counters.timeouts += 1
-        elif "checksum" in text:
-            self.counters.checksum_errors += 1
-        elif "NAK" in text:
-            self.counters.naks += 1
-        else:
-            self.counters.parse_errors += 1
-
-    def _attempts(self, what: str, once):
-        last: DeviceError | None = None
-        for attempt in range(self.retries + 1):
-            self.counters.requests += 1
-            if attempt:
-                self.counters.retries += 1
-            try:
-                return once()
-            except DeviceError as exc:
-                self._count(exc)
-                last = exc
-                log.debug("%s attempt %d failed: %s", what, attempt + 1, exc)
-        raise DeviceError(f"{last} (after {self.retries + 1} attempts)") from last
-
     def _read_once(self, parameter: str) -> float:
         link = self._link
         link.discard_input()
@@ -320,12 +295,13 @@ class MentorDrive(Drive):
     def read_parameter(self, parameter: str) -> float:
         """Value of ``parameter`` ('MM.PP') in the drive's units, retried on timeout/checksum/garbage."""
         parameter_code(parameter)
-        return self._attempts(f"read {parameter}", lambda: self._read_once(parameter))
+        return with_retries(self.counters, self.retries, f"read {parameter}", lambda: self._read_once(parameter))
 
     def write_parameter(self, parameter: str, value: float, decimals: int = 2) -> None:
         """Write ``value`` to ``parameter`` (1–5 data characters), retried on timeout/NAK."""
         frame = encode_write(self.address, parameter, format_write_data(value, decimals))
-        self._attempts(f"write {parameter}", lambda: self._write_once(frame, f"{parameter}={value}"))
+        with_retries(self.counters, self.retries, f"write {parameter}",
+                     lambda: self._write_once(frame, f"{parameter}={value}"))
 
     # -- Drive interface ----------------------------------------------------------------------------
     def setup(self) -> None:

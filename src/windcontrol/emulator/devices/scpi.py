@@ -11,7 +11,7 @@ import logging
 import re
 import time
 
-from windcontrol.emulator.devices.base import DeviceCounters, Meter, SerialLink
+from windcontrol.emulator.devices.base import DeviceCounters, Meter, SerialLink, with_retries
 from windcontrol.errors import ConfigError, DeviceError
 
 __all__ = ["parse_scpi_number", "ScpiMeter", "TektronixTPS2024", "GwInstekGDS820C", "SCPI_ERROR_VALUE"]
@@ -77,26 +77,10 @@ class ScpiMeter(Meter):
         link.write(command + b"\n")
         return link.read_until(b"\n", time.monotonic() + link.timeout)
 
-    def _with_retries(self, what: str, once):
-        last: DeviceError | None = None
-        for attempt in range(self.retries + 1):
-            self.counters.requests += 1
-            if attempt:
-                self.counters.retries += 1
-            try:
-                return once()
-            except DeviceError as exc:
-                if "timeout" in str(exc):
-                    self.counters.timeouts += 1
-                else:
-                    self.counters.parse_errors += 1
-                last = exc
-        raise DeviceError(f"{last} (after {self.retries + 1} attempts)") from last
-
     def setup(self) -> None:
         """Check ``*IDN?`` names the expected instrument, then send the measurement set-up."""
         with self._link.patient():
-            idn = self._with_retries("*IDN?", lambda: self._line(b"*IDN?"))
+            idn = with_retries(self.counters, self.retries, "*IDN?", lambda: self._line(b"*IDN?"))
         if self.identity not in idn.upper():
             raise DeviceError(f"{self.name}: *IDN?: expected an identity containing {self.identity.decode()!r}, "
                               f"found {idn.strip()[:60]!r}")
@@ -106,7 +90,8 @@ class ScpiMeter(Meter):
     def read(self) -> float:
         """One measurement [V] or [A] (scaled); 9.9E37 and malformed replies raise DeviceError."""
         what = f"{self.name} {self.query.decode()}"
-        return self.scale * self._with_retries(what, lambda: parse_scpi_number(self._line(self.query), what))
+        return self.scale * with_retries(self.counters, self.retries, what,
+                                         lambda: parse_scpi_number(self._line(self.query), what))
 
     def close(self) -> None:
         self._link.close()

@@ -31,6 +31,7 @@ import numpy as np
 from windcontrol.errors import ConfigError, DesignError
 from windcontrol.linear.statespace import StateSpace
 from windcontrol.models import aero
+from windcontrol.models.wind import uniform_cell
 
 __all__ = ["OperatingSchedule", "operating_schedule", "rated_wind", "check_winds"]
 
@@ -138,10 +139,7 @@ def check_winds(turbine: Any, winds: Any, field_name: str = "winds") -> np.ndarr
 def lerp_uniform(table, x0, dx, x):
     """Rows of ``table`` (axis 0 on the uniform grid ``x0 + k dx``) linearly interpolated at ``x`` by index
     arithmetic (jit/vmap safe); the end rows are held outside the grid."""
-    n = table.shape[0]
-    s = jnp.clip((x - x0) / dx, 0.0, n - 1.0)
-    i = jnp.minimum(jnp.floor(s).astype(jnp.int32), n - 2)
-    w = s - i
+    i, w = uniform_cell(x, x0, dx, table.shape[0])
     return table[i] + w * (table[i + 1] - table[i])
 
 

@@ -128,11 +128,16 @@ def interp_uniform(values: jax.Array, t0: float, dt: float, t: jax.Array) -> jax
     Interpolated value(s), shape ``values.shape[:-1] + jnp.shape(t)``.
     """
     v = jnp.asarray(values)
-    n = v.shape[-1]
-    s = jnp.clip((jnp.asarray(t) - t0) / dt, 0.0, n - 1.0)
-    i = jnp.minimum(jnp.floor(s).astype(jnp.int32), n - 2)
-    w = s - i
+    i, w = uniform_cell(t, t0, dt, v.shape[-1])
     return v[..., i] * (1.0 - w) + v[..., i + 1] * w
+
+
+def uniform_cell(x: jax.Array, x0: float, dx: float, n: int) -> tuple[jax.Array, jax.Array]:
+    """Cell index ``i`` (0 … n−2) and weight ``w`` (0 … 1) of ``x`` on the uniform grid ``x0 + k dx`` of ``n``
+    points, clipped to the grid (jit/vmap safe): the value at ``x`` is ``(1 − w) v[i] + w v[i+1]``."""
+    s = jnp.clip((jnp.asarray(x) - x0) / dx, 0.0, n - 1.0)
+    i = jnp.minimum(jnp.floor(s).astype(jnp.int32), n - 2)
+    return i, s - i
 
 
 @dataclass(frozen=True, eq=False)

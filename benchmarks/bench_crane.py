@@ -1,4 +1,5 @@
-"""Crane-swing benchmark: time of each study stage (quick size) and µs per step of the EKF with the mass state.
+"""Crane-swing benchmark: time of each study stage (quick size), µs per step of the EKF with the mass state, and
+the study's findings (the source's results as inequalities) on that run.
 
 Run: ``.venv/bin/python benchmarks/bench_crane.py`` (prints a markdown table).
 """
@@ -19,7 +20,7 @@ from windcontrol.studies import crane
 from windcontrol.studies import crane_control as cc
 
 
-def bench_stages() -> list[tuple[str, float]]:
+def bench_stages() -> tuple[list[tuple[str, float]], list[dict]]:
     marks: list[tuple[str, float]] = []
     t0 = time.perf_counter()
 
@@ -27,13 +28,13 @@ def bench_stages() -> list[tuple[str, float]]:
         marks.append((stage, time.perf_counter()))
 
     with tempfile.TemporaryDirectory() as out:
-        crane.run(crane.CraneSettings.quick(seed=1), out, progress=on)
+        res = crane.run(crane.CraneSettings.quick(seed=1), out, progress=on)
     rows, prev = [], t0
     for stage, t in marks:
         rows.append((stage, t - prev))
         prev = t
     rows.append(("total", prev - t0))
-    return rows
+    return rows, res.findings
 
 
 def bench_ekf(n: int = 20000) -> tuple[float, float]:
@@ -63,8 +64,14 @@ def main() -> None:
     print("|---|---|")
     print(f"| EKF with mass state (5 states, RK4, jacfwd Jacobians), per step under lax.scan | {us:.1f} µs |")
     print(f"| EKF scan of 20,000 steps incl. compilation | {first:.2f} s |")
-    for stage, dt in bench_stages():
+    stages, found = bench_stages()
+    for stage, dt in stages:
         print(f"| study (quick) stage: {stage} | {dt:.1f} s |")
+    print()
+    print("| finding (quick, seed 1) | value | criterion | holds |")
+    print("|---|---|---|---|")
+    for r in found:
+        print(f"| {r['claim']} | {r['value']} | {r['criterion']} | {'yes' if r['holds'] else 'no'} |")
 
 
 if __name__ == "__main__":

@@ -126,6 +126,10 @@ def _write(tmp_path, text_from, text_to):
                                                             r"expected a positive volume, found '-0\.5 l'"),
     ('rod = "90 mm"', 'rod = "170 mm"', r"field 'cylinder\.rod': expected a rod diameter below the bore"),
     ('mass_min = "1.0e6 kg"', 'mass_min = "8e6 kg"', r"field 'load\.mass_min': expected mass_min < mass_max"),
+    ('mass_min = "1.0e6 kg"', 'mass_min = "7.0e6 kg"', r"field 'load\.mass_min': expected mass_min < mass_max"),
+    ('dead_volume_2 = "1.5 l"', 'dead_volume_2 = "0 l"', r"field 'cylinder\.dead_volume_2': expected a positive "
+                                                         r"volume"),
+    ('rod = "90 mm"', 'rod = "160 mm"', r"field 'cylinder\.rod': expected a rod diameter below the bore"),
     ('bore = "160 mm"', 'bore = "160 furlong"', r"field 'cylinder\.bore': expected a unit of length"),
     ('relief_pressure = "160 bar"', 'relief_pressure = "120 bar"', r"field 'valves\.supply_pressure'"),
     ('[sensors]', '[sensors]\nspeed_noise = 1', r"field 'sensors\.speed_noise': expected no such field"),

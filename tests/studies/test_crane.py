@@ -3,7 +3,9 @@ bad settings. One reduced-size run (``CraneSettings.quick()``, seeded) is shared
 
 from __future__ import annotations
 
+import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -15,11 +17,33 @@ from windcontrol.studies import crane
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
+    """The quick study run through the CLI (``windcontrol study crane --quick --seed 1 --out DIR``); ``crane.run``
+    is wrapped to record the stages and keep the result object."""
+    from typer.testing import CliRunner
+
+    from windcontrol.cli import app
+
     out = tmp_path_factory.mktemp("crane")
-    stages = []
-    res = crane.run(crane.CraneSettings.quick(seed=1), out, progress=stages.append)
+    stages, kept = [], []
+    real_run = crane.run
+
+    def spy(settings, out_dir, progress=None, spec=None):
+        def on(stage):
+            stages.append(stage)
+            if progress is not None:
+                progress(stage)
+
+        res = real_run(settings, out_dir, progress=on, spec=spec)
+        kept.append(res)
+        return res
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(crane, "run", spy)
+        r = CliRunner().invoke(app, ["study", "crane", "--quick", "--seed", "1", "--out", str(out)])
+    assert r.exit_code == 0, r.output
     assert stages == list(crane.STAGES)
-    return res
+    assert kept[0].settings == crane.CraneSettings.quick(seed=1)
+    return kept[0]
 
 
 def _row(rows, **kw):
@@ -54,26 +78,62 @@ def test_integral_action_removes_steady_error(result):
     assert e_p > 2.0
 
 
-def test_fixed_lqireset_unstable_at_minimum_inertia(result):
-    """Design model: the fixed gain's closed loop is unstable (spectral radius > 1) at the minimum mass and
-    stable at the design mass; in simulation its residual oscillation after release at the minimum mass is
-    over 3× that of the gain-scheduled controller (observed ~1.6 vs ~0.2 deg/s)."""
+def test_report_numbers_and_findings(result):
+    """The report states overshoot, settling time, residual oscillation, minimum pressure and estimation RMS, and
+    a findings table; every claim of the source holds on this run (the 'caveat' row is a shortcoming, checked
+    separately below)."""
+    out = result.report_path.parent
+    html = result.report_path.read_text()
+    for word in ("overshoot_pct", "settling_s", "residual_deg_s", "osc_bar", "p_min_bar", "rms_before_deg_s",
+                 "rms_active_pct", "Findings"):
+        assert word in html, word
+    for f in ("findings.csv", "inertia_range.csv", "small_step.csv", "poles.csv"):
+        assert (out / f).exists(), f
+    saved = json.loads((out / "results.json").read_text())
+    assert saved["findings"] == result.findings
+    claims = [r for r in result.findings if not r["claim"].startswith("caveat")]
+    assert len(claims) >= 7
+    assert all(r["holds"] for r in claims), [r["claim"] for r in claims if not r["holds"]]
+
+
+def test_fixed_lqireset_badly_damped_at_minimum_inertia(result):
+    """Source: the fixed LQIreset "becomes unstable when reaching minimum inertia".
+
+    Design model (gains as simulated, x5 blend at the reference pressures): at the minimum mass the fixed gain
+    is stable but its least-damped pole has ζ < 0.1 (observed 0.042 at 11.8 Hz) where the gain-scheduled one has
+    ζ > 0.5; the same LQI design without the x5 penalty is unstable there (spectral radius > 1, observed 1.105).
+
+    Non-linear plant, lever step and release at the minimum mass: after the release the load pressure rings at
+    the loop mode. Over 0.5–1 s after the release its 4–30 Hz RMS is over 10× the gain-scheduled controller's in
+    the same run (observed 28×, and 42–70× for seeds 2–4), and the damping ratio estimated from the decay is below
+    0.1 (observed 0.013; 0.016–0.030 for seeds 2–4): badly damped, not unstable — stated as found."""
     poles = result.design["poles"]
-    fixed = poles["fixed LQIreset"]
-    assert fixed[0]["radius"] > 1.0
     md = result.design["m_design"]
+    fixed, gs, plain = poles["fixed LQIreset"], poles["GS LQIreset"], poles["fixed LQIreset (no x5)"]
+    assert fixed[0]["m"] == min(p["m"] for p in fixed)
+    assert fixed[0]["radius"] < 1.0 and fixed[0]["zeta_min"] < 0.1
+    assert gs[0]["zeta_min"] > 0.5
+    assert plain[0]["radius"] > 1.0
     at_design = min(fixed, key=lambda p: abs(p["m"] - md))
-    assert at_design["radius"] < 1.0
+    assert at_design["radius"] < 1.0 and at_design["zeta_min"] > 0.5
     rows = result.inertia["rows"]
     m_lo = min(r["mass_kg"] for r in rows)
     f = _row(rows, controller="fixed LQIreset", mass_kg=m_lo)
     g = _row(rows, controller="GS LQIreset", mass_kg=m_lo)
-    assert f["residual_deg_s"] > 3.0 * g["residual_deg_s"]
+    assert f["osc_first_bar"] > 10.0 * g["osc_first_bar"]
+    assert f["osc_bar"] > 10.0 * g["osc_bar"]
+    assert 0.0 < f["osc_zeta"] < 0.1
+    # the ringing is the fast pressure mode (design model: 11.8 Hz at mid-stroke), not the slow swing
+    assert 8.0 < f["osc_hz"] < 25.0
+    # and it is specific to the minimum mass: at the design mass the fixed gain is the scheduled gain
+    fd = _row(rows, controller="fixed LQIreset", mass_kg=md)
+    assert fd["osc_first_bar"] < 0.5 * f["osc_first_bar"]
 
 
 def test_lpv_certified_and_stable_everywhere(result):
     """LMI certificate (every vertex LMI positive definite) and grid checks: spectral radius < 1 on the affine
-    model and on the exact discretisations over the whole range; every grid point of the poles table."""
+    model and on the exact discretisations over the whole range; every grid point of the poles table; and in
+    simulation the LPV step settles (finite settling time) at every one of the five masses."""
     lp = result.design["lpv"]
     assert lp["status"] == "optimal"
     assert min(lp["lmi_min_eig"]) > 0.0
@@ -81,16 +141,64 @@ def test_lpv_certified_and_stable_everywhere(result):
     assert lp["exact_grid_worst_radius"] < 1.0
     assert all(p["radius"] < 1.0 for p in result.design["poles"]["LPV"])
     assert all(p["radius"] < 1.0 for p in result.design["poles"]["GS LQIreset"])
+    rows = [r for r in result.inertia["rows"] if r["controller"] == "LPV"]
+    assert len(rows) == 5
+    assert all(math.isfinite(r["settling_s"]) for r in rows)
 
 
 def test_lpv_slower_than_gain_scheduled(result):
-    """At every tested mass the LPV rise time exceeds the GS LQIreset's by at least 10 % (observed 1.1–6×)."""
+    """At every one of the five masses (1e6 … 7e6 kg) the LPV settling and rise times exceed the GS LQIreset's by
+    at least 10 % (observed settling ratio 5.7, 4.5, 1.9, 1.5, 1.26; rise 1.18–6.8×; the same to ±0.02 for seeds
+    2–4), and the GS controller settles with a small residual everywhere."""
     rows = result.inertia["rows"]
-    for m in sorted({r["mass_kg"] for r in rows}):
+    masses = sorted({r["mass_kg"] for r in rows})
+    assert len(masses) == 5 and masses[0] == 1e6 and masses[-1] == 7e6
+    for m in masses:
         lpv = _row(rows, controller="LPV", mass_kg=m)
         gs = _row(rows, controller="GS LQIreset", mass_kg=m)
-        assert lpv["rise_s"] > 1.1 * gs["rise_s"]
+        assert lpv["settling_s"] > 1.1 * gs["settling_s"], m
+        assert lpv["rise_s"] > 1.1 * gs["rise_s"], m
         assert math.isfinite(gs["settling_s"]) and gs["residual_deg_s"] < 0.5
+
+
+def test_lpv_cavitation_is_reported_not_hidden(result):
+    """The LPV design has no lowest-pressure state: it cavitates braking the heavier masses (observed at 4e6,
+    5.3e6, 7e6 kg: 0.7–1.5 s below 0.3 bar). The report must say so, and the findings row must not claim it
+    fine; where the GS LQIreset (with x5) runs the same step it does not cavitate."""
+    rows = result.inertia["rows"]
+    cav = [r for r in rows if r["controller"] == "LPV" and r["cavitation_s"] > 0.0]
+    assert cav  # observed; if a future LPV design fixes this, the report text and this test must change together
+    html = result.report_path.read_text()
+    assert "Caveat — the LPV controller cavitates" in html
+    row = [r for r in result.findings if r["claim"].startswith("caveat")]
+    assert len(row) == 1 and row[0]["holds"] is False
+    for r in cav:
+        gs = _row(rows, controller="GS LQIreset", mass_kg=r["mass_kg"])
+        assert gs["cavitation_s"] == 0.0 and gs["p_min_bar"] > 1.0
+
+
+def test_fixed_lqireset_slow_above_design_mass(result):
+    """Source: the fixed LQIreset "is a bit slow for higher inertias than designed for". Small lever step (4 deg/s,
+    no valve or pressure limit reached): above the design mass the fixed design settles later than the scheduled
+    one (observed 0.50 vs 0.45 s at 5.3e6 kg, 0.59 vs 0.48 s at 7e6 kg; ratios ≥ 1.10 for seeds 1–4). Large
+    step (20 deg/s) at the maximum mass: both are limited by the supply pressure — their settling times agree
+    within 5 % and neither beats the plant's acceleration limit t90 (analytic, see test_accel_limit_t90)."""
+    md = result.design["m_design"]
+    small = result.inertia["small_step_rows"]
+    above = sorted({r["mass_kg"] for r in small})
+    assert above and all(m > md for m in above)
+    for m in above:
+        f = _row(small, controller="fixed LQIreset", mass_kg=m)
+        g = _row(small, controller="GS LQIreset", mass_kg=m)
+        assert f["settling_s"] > 1.05 * g["settling_s"], m
+        assert f["p_min_bar"] > 1.0 and g["p_min_bar"] > 1.0
+    rows = result.inertia["rows"]
+    m_hi = max(r["mass_kg"] for r in rows)
+    f = _row(rows, controller="fixed LQIreset", mass_kg=m_hi)
+    g = _row(rows, controller="GS LQIreset", mass_kg=m_hi)
+    assert abs(f["settling_s"] / g["settling_s"] - 1.0) < 0.05
+    for r in (f, g):
+        assert r["settling_s"] >= r["t90_limit_s"]
 
 
 def test_velocity_estimators(result):
@@ -144,6 +252,7 @@ def test_mass_estimation_ekf_vs_rls(result):
     (dict(n_schedule=1), r"settings\.n_schedule: expected an integer >= 2"),
     (dict(mass_time=30.0, quiet_after=25.0), r"settings\.mass_time: expected at least"),
     (dict(seed=-3), r"settings\.seed: expected a non-negative integer"),
+    (dict(small_step_deg_s=0.0), r"settings\.small_step_deg_s: expected a positive number, found 0\.0"),
 ])
 def test_bad_settings(kw, match):
     with pytest.raises(ConfigError, match=match):
@@ -160,3 +269,84 @@ def test_out_of_range_masses_and_references():
         crane.check_reference(spec, v, s.dt_ctrl, 0.175, "settings.step_deg_s")
     with pytest.raises(ConfigError, match=r"settings: expected CraneSettings"):
         crane.run({"seed": 1}, "/tmp")
+    # constant masses of the inertia-range test outside the plant file's range (checked before any run)
+    with pytest.raises(ConfigError, match=r"settings\.range_masses: expected an equivalent mass in \[1e\+06, 7e\+06\]"):
+        crane.inertia_range_study(spec, crane.CraneSettings(range_masses=(2e6, 5e5)), SimpleNamespace(m_design=4e6))
+
+
+def test_cli_bad_out_prints_one_line_and_exits_2(tmp_path):
+    """`windcontrol study crane --out FILE` (a file, not a folder): one line on stderr naming the field, exit
+    status 2, before any design or simulation."""
+    import subprocess
+    import sys
+
+    f = tmp_path / "not_a_folder"
+    f.write_text("x")
+    p = subprocess.run([sys.executable, "-c", "from windcontrol.cli import main; main()", "study", "crane",
+                        "--quick", "--out", str(f)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]  # stdout: the progress spinner only
+    assert len(lines) == 1 and "out: expected a writable folder" in lines[0] and "not_a_folder" in lines[0]
+
+
+# ------------------------------------------------------------------------------------------------------
+# metrics on signals with known answers (no study run)
+# ------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("zeta, f_hz", [(0.01, 8.0), (0.02, 14.5), (0.05, 12.0), (0.08, 5.0)])
+def test_release_oscillation_recovers_known_damping(zeta, f_hz):
+    """A free decay ``A e^(−ζωn t) cos(ωd t)`` after the release, in seeded white noise (2 % of A): the estimated
+    ζ is within 10 % of the true one (observed ≤ 6 %: Hilbert-envelope ripple and noise) and the frequency within
+    one FFT bin (0.5 Hz over the 2 s window, plus the window's half bin)."""
+    t = np.arange(600) * 0.01
+    wn = 2 * np.pi * f_hz / np.sqrt(1 - zeta**2)
+    rng = np.random.default_rng(7)
+    x = 50e5 + np.where(t >= 3.5, 10e5 * np.exp(-zeta * wn * (t - 3.5)) * np.cos(2 * np.pi * f_hz * (t - 3.5)), 0.0)
+    x = x + 0.2e5 * rng.standard_normal(t.size)
+    r = crane.release_oscillation(t, x, 3.5)
+    assert r["osc_zeta"] == pytest.approx(zeta, rel=0.1)
+    assert abs(r["osc_hz"] - f_hz) <= 1.0
+    # band RMS over [4, 6] s, analytic: the decaying cosine A/√2 · √(mean of e^(−2στ)) and the noise's 4–30 Hz
+    # share σn·√(26/50), added in power (10 %: 200 samples of noise, Butterworth skirts)
+    s = zeta * wn
+    tau = t[t >= 4.0] - 3.5
+    sig = 10e5 / np.sqrt(2) * np.sqrt(np.mean(np.exp(-2 * s * tau)))
+    expect = np.hypot(sig, 0.2e5 * np.sqrt(26 / 50)) / 1e5
+    assert r["osc_bar"] == pytest.approx(expect, rel=0.1)
+
+
+def test_release_oscillation_noise_only_claims_no_decay():
+    """Seeded white noise only: no free decay is claimed (σ, ζ NaN) and the band RMS is the noise's share in
+    4–30 Hz of the 0–50 Hz band: σ·√(26/50) (within 15 %: 200 samples)."""
+    t = np.arange(600) * 0.01
+    x = 50e5 + 0.5e5 * np.random.default_rng(3).standard_normal(t.size)
+    r = crane.release_oscillation(t, x, 3.5)
+    assert math.isnan(r["osc_zeta"]) and math.isnan(r["osc_decay_1_s"])
+    assert r["osc_bar"] == pytest.approx(0.5 * np.sqrt(26 / 50), rel=0.15)
+
+
+@pytest.mark.parametrize("m", [1e6, 4e6, 7e6])
+def test_accel_limit_t90_matches_ode_integration(m):
+    """t90 from the closed form equals the time scipy's ODE solver needs to bring m v̇ = F_max − Bp v from rest to
+    90 % of 20 deg/s (event location; rtol 1e-10 → agreement to 1e-6 relative)."""
+    from scipy.integrate import solve_ivp
+
+    spec = load_crane()
+    prm = spec.params
+    v90 = 0.9 * 20.0 * np.pi / 180.0 / prm.angle_ratio
+    f_max = prm.A1 * prm.p_s - prm.A2 * prm.p_t
+
+    def hit(t, v):
+        return v[0] - v90
+
+    hit.terminal = True
+    sol = solve_ivp(lambda t, v: [(f_max - prm.Bp * v[0]) / m], (0.0, 10.0), [0.0], events=hit, rtol=1e-10,
+                    atol=1e-14)
+    assert crane.accel_limit_t90(spec, m, v90 / 0.9) == pytest.approx(sol.t_events[0][0], rel=1e-6)
+
+
+def test_x5_blend_weight():
+    """wa = p2²/(p1² + p2²) at the reference pressures (p2 = p_c, p1 = p_c A2/A1 at rest, no load)."""
+    spec = load_crane()
+    prm = spec.params
+    p1, p2 = 60e5 * prm.A2 / prm.A1, 60e5
+    assert crane.x5_blend(spec, 60e5) == pytest.approx(p2**2 / (p1**2 + p2**2), rel=1e-12)

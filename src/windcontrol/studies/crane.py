@@ -7,13 +7,16 @@ Stages (each reports through ``progress``):
    the mass range; LPV by LMIs with ρ = 1/m (certificate, affine-grid and exact-grid checks).
 2. **fixed inertia** — a lever step and release at the nominal mass: pressures with and without the pmin
    state, step responses LQ/LQpmin/LQI/LQIreset (source Figs. 7.2, 7.3).
-3. **inertia range** — fixed LQIreset, LPV and gain-scheduled LQIreset at constant masses over the range and
-   with a mass that changes during an operator-like lever sequence (Fig. 7.7).
+3. **inertia range** — fixed LQIreset, LPV and gain-scheduled LQIreset: a lever step and release at five
+   constant masses over the range (settling, the load-pressure oscillation after the release and its damping
+   estimated from the decay, cavitation, the plant's acceleration limit), a small step above the design mass,
+   and a mass that changes during an operator-like lever sequence (Fig. 7.7).
 4. **estimators** — one closed-loop record with the mass stepping down; the five estimators replayed on the
    measurements it logged: velocity-estimate error of each (Fig. 7.5).
 5. **mass estimation** — 40+ s of operator activity with changing mass, then a poorly excited stretch: EKF
    with the mass as a state vs RLS with variable forgetting (Fig. 7.6).
-6. **report** — ``report.html`` with the tables and figures, CSV and JSON numbers.
+6. **report** — ``report.html`` with the findings (the source's results as inequalities on the computed
+   numbers, :func:`findings`), the tables and figures, CSV and JSON numbers.
 
 The time-varying equivalent mass is fed to the plant as its ``m_eq`` disturbance record (the simulator's
 "wind" argument); the known-inertia estimator measures it, the mass-state EKF does not.
@@ -38,7 +41,7 @@ from windcontrol.sim import simulate_batch
 from windcontrol.studies import crane_control as cc
 
 __all__ = ["CraneSettings", "CraneResult", "STAGES", "run", "lever_sequence", "check_reference", "step_metrics",
-           "Designs", "design_all"]
+           "release_oscillation", "accel_limit_t90", "x5_blend", "findings", "Designs", "design_all"]
 
 log = logging.getLogger(__name__)
 
@@ -61,9 +64,11 @@ class CraneSettings:
     lpv_alpha : spectral-radius bound of the LPV synthesis [-]
     p_max, v_max, xi_max, pmin_max : Bryson maxima [Pa, m/s, m, Pa] (see ``crane_control.Weights``)
     step_deg_s : lever step of the step tests [deg/s]; step_duration : its hold time [s]
+    small_step_deg_s : small lever step above the design mass (no valve or pressure limit reached) [deg/s]
     lever_ramp : time the operator takes to move the lever fully [s]
     step_time : length of each step test [s]
-    range_masses : constant masses of the inertia-range test [kg] (empty: min, design, max)
+    range_masses : constant masses of the inertia-range test [kg] (empty: min, √(min·design), design,
+        √(design·max), max)
     sequence_time : length of the operator-sequence runs [s]
     mass_time : length of the mass-estimation run [s] (≥ quiet_after + 10)
     quiet_after : the lever is released for good after this time [s]
@@ -82,6 +87,7 @@ class CraneSettings:
     xi_max: float = 6e-5
     pmin_max: float = 3e5
     step_deg_s: float = 20.0
+    small_step_deg_s: float = 4.0
     step_duration: float = 3.0
     lever_ramp: float = 0.3
     step_time: float = 8.0
@@ -92,8 +98,8 @@ class CraneSettings:
 
     def __post_init__(self) -> None:
         for name in ("dt_ctrl", "dt_plant", "p_c", "lpv_alpha", "p_max", "v_max", "xi_max", "pmin_max",
-                     "step_deg_s", "step_duration", "lever_ramp", "step_time", "sequence_time", "mass_time",
-                     "quiet_after"):
+                     "step_deg_s", "small_step_deg_s", "step_duration", "lever_ramp", "step_time", "sequence_time",
+                     "mass_time", "quiet_after"):
             v = getattr(self, name)
             if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"settings.{name}: expected a positive number, found {v!r}")
@@ -228,16 +234,46 @@ def design_all(spec: CraneSpec, s: CraneSettings) -> Designs:
     lpv = cc.design_lpv(spec, dt, pc, s.lpv_alpha)
     t_lpv = cc.gain_table(grid, lpv.gain)
     tables["LPV"] = (t_lpv, t_lpv)
-    K_fixed = cc.design_gain(spec, md, dt, pc, w, True, None)
-    poles: dict[str, list[dict[str, float]]] = {"fixed LQIreset": [], "GS LQIreset": [], "LPV": []}
+    wa = x5_blend(spec, pc)
+    K_fixed = _blend(wa, cc.design_gain(spec, md, dt, pc, w, True, 0), cc.design_gain(spec, md, dt, pc, w, True, 1))
+    K_plain = cc.design_gain(spec, md, dt, pc, w, True, None)
+    poles: dict[str, list[dict[str, float]]] = {"fixed LQIreset": [], "GS LQIreset": [], "LPV": [],
+                                                "fixed LQIreset (no x5)": []}
     for m in np.geomspace(lo, hi, 7):
-        for name, K in (("fixed LQIreset", K_fixed), ("GS LQIreset", cc.design_gain(spec, m, dt, pc, w)),
-                        ("LPV", lpv.gain(m))):
+        K_gs = _blend(wa, cc.design_gain(spec, m, dt, pc, w, True, 0), cc.design_gain(spec, m, dt, pc, w, True, 1))
+        for name, K in (("fixed LQIreset", K_fixed), ("GS LQIreset", K_gs), ("LPV", lpv.gain(m)),
+                        ("fixed LQIreset (no x5)", K_plain)):
             ev = cc.loop_poles(spec, K, m, dt, pc)
             lam = np.log(ev.astype(complex)) / dt
-            poles[name].append({"m": float(m), "radius": float(np.abs(ev).max()),
-                                "zeta_min": float(np.min(-lam.real / np.maximum(np.abs(lam), 1e-12)))})
+            zeta = -lam.real / np.maximum(np.abs(lam), 1e-12)
+            i = int(np.argmin(zeta))
+            poles[name].append({"m": float(m), "radius": float(np.abs(ev).max()), "zeta_min": float(zeta[i]),
+                                "f_zeta_min_hz": float(abs(lam[i].imag) / (2 * np.pi))})
     return Designs(tables, lpv, md, grid, poles)
+
+
+def x5_blend(spec: CraneSpec, p_c: float) -> float:
+    """Share ``wa`` of the chamber-1 x5 design in the controller's blend at the reference operating point
+    (zero velocity and load, level ``p_c`` [Pa]): ``wa = p2²/(p1² + p2²)`` [-] (see ``CraneController``)."""
+    p1, p2 = reference_pressures(spec.params, 0.0, 0.0, p_c)
+    return float(p2**2 / (p1**2 + p2**2))
+
+
+def _blend(wa: float, Ka: np.ndarray, Kb: np.ndarray) -> np.ndarray:
+    return wa * Ka + (1.0 - wa) * Kb
+
+
+def accel_limit_t90(spec: CraneSpec, m: float, v_ref: float) -> float:
+    """Shortest time [s] to reach 90 % of the velocity ``v_ref`` [m/s] from rest at mass ``m`` [kg]: the full
+    supply pressure on the piston side and tank pressure on the rod side, against the viscous friction
+    (``m v̇ = F_max − Bp v``, ``F_max = A1 p_s − A2 p_t``); no controller can do better (inf: unreachable)."""
+    prm = spec.params
+    f_max = prm.A1 * prm.p_s - prm.A2 * prm.p_t
+    v90 = 0.9 * abs(v_ref)
+    if prm.Bp <= 0.0:
+        return m * v90 / f_max
+    r = v90 * prm.Bp / f_max
+    return math.inf if r >= 1.0 else -m / prm.Bp * math.log(1.0 - r)
 
 
 def _params(spec: CraneSpec, s: CraneSettings, tables: tuple[Any, Any], reset: bool, v_ref: np.ndarray,
@@ -269,8 +305,58 @@ def _run(spec: CraneSpec, s: CraneSettings, params: list[cc.CraneParams], masses
 # ------------------------------------------------------------------------------------------------------
 # Metrics
 # ------------------------------------------------------------------------------------------------------
+def release_oscillation(t: np.ndarray, p_load: np.ndarray, t_release: float, skip: float = 0.5,
+                        band: tuple[float, float] = (4.0, 30.0)) -> dict[str, float]:
+    """Residual oscillation of the load pressure after the lever is released, and its damping estimated from
+    the response.
+
+    The load pressure ``p_L = p1 − (A2/A1) p2`` (cylinder force per piston area) carries the pressure–mass
+    mode; it is band-passed (4th-order Butterworth, zero phase) over ``band`` [Hz] and taken from ``skip`` [s]
+    after the release to the end. The decay rate σ is minus the slope of the log Hilbert envelope, fitted from
+    the window start until the envelope first falls below 20 % of its initial value (at most over 90 % of the
+    window: edge effect), so the noise floor does not bias it; ω = 2π f at the spectral peak,
+    ζ = σ/√(σ² + ω²). A free decay is claimed only where the RMS over the first 0.5 s of the window is over 2×
+    that over its last 0.5 s and the fit spans ≥ 10 samples; otherwise (noise-driven residual) σ, ζ are NaN.
+
+    Parameters
+    ----------
+    t : time [s] (uniform);  p_load : load pressure [Pa];  t_release : lever released [s]
+    skip : time after the release before the window starts [s];  band : pass band [Hz]
+
+    Returns
+    -------
+    dict with ``osc_bar`` (band RMS over the window) [bar], ``osc_first_bar`` (over its first 0.5 s) [bar],
+    ``osc_hz`` [Hz], ``osc_decay_1_s`` σ [1/s] and ``osc_zeta`` [-].
+    """
+    import scipy.signal
+
+    dt = float(t[1] - t[0])
+    nyq = 0.5 / dt
+    lo, hi = band[0], min(band[1], 0.9 * nyq)
+    sos = scipy.signal.butter(4, [lo / nyq, hi / nyq], "band", output="sos")
+    xb = scipy.signal.sosfiltfilt(sos, p_load - np.mean(p_load))
+    sel = t >= t_release + skip
+    x, tt = xb[sel], t[sel]
+    n05 = max(2, round(0.5 / dt))
+    first, last = _rms(x[:n05]), _rms(x[-n05:])
+    spec = np.abs(np.fft.rfft(x * np.hanning(x.size)))
+    f = np.fft.rfftfreq(x.size, dt)
+    f_peak = float(f[int(np.argmax(spec))])
+    sigma = zeta = math.nan
+    if first > 2.0 * last:
+        env = np.abs(scipy.signal.hilbert(x))
+        env0 = float(np.mean(env[: max(2, round(0.1 / dt))]))
+        below = np.flatnonzero(env[: int(0.9 * x.size)] < 0.2 * env0)
+        k = int(below[0]) if below.size else int(0.9 * x.size)
+        if k >= 10:
+            sigma = -float(np.polyfit(tt[:k], np.log(env[:k] + 1e-300), 1)[0])
+            zeta = sigma / math.hypot(sigma, 2 * math.pi * f_peak)
+    return {"osc_bar": _rms(x) / 1e5, "osc_first_bar": first / 1e5, "osc_hz": f_peak, "osc_decay_1_s": sigma,
+            "osc_zeta": zeta}
+
+
 def step_metrics(t: np.ndarray, omega: np.ndarray, omega_ref: float, t_step: float, t_release: float,
-                 p_low: np.ndarray, cavitation: np.ndarray) -> dict[str, float]:
+                 p_low: np.ndarray, cavitation: np.ndarray, p_load: np.ndarray | None = None) -> dict[str, float]:
     """Numbers of one step-and-release response.
 
     Parameters
@@ -278,6 +364,7 @@ def step_metrics(t: np.ndarray, omega: np.ndarray, omega_ref: float, t_step: flo
     t : time [s];  omega : crane angular velocity [rad/s];  omega_ref : held lever reference [rad/s]
     t_step, t_release : lever moved and released [s]
     p_low : lower chamber pressure [Pa];  cavitation : flag [-]
+    p_load : load pressure ``p1 − (A2/A1) p2`` [Pa], optional: adds the :func:`release_oscillation` numbers
 
     Returns
     -------
@@ -299,9 +386,12 @@ def step_metrics(t: np.ndarray, omega: np.ndarray, omega_ref: float, t_step: flo
     after = t >= t_release + 1.0
     resid = float(np.sqrt(np.mean(omega[after] ** 2))) / DEG
     dt = float(t[1] - t[0])
-    return {"overshoot_pct": over, "rise_s": rise, "settling_s": settle, "steady_error_pct": ss,
-            "residual_deg_s": resid, "p_min_bar": float(p_low.min()) / 1e5,
-            "cavitation_s": float(np.sum(cavitation)) * dt}
+    out = {"overshoot_pct": over, "rise_s": rise, "settling_s": settle, "steady_error_pct": ss,
+           "residual_deg_s": resid, "p_min_bar": float(p_low.min()) / 1e5,
+           "cavitation_s": float(np.sum(cavitation)) * dt}
+    if p_load is not None:
+        out.update(release_oscillation(t, p_load, t_release))
+    return out
 
 
 def _rms(x: np.ndarray) -> float:
@@ -339,13 +429,18 @@ def fixed_inertia_study(spec: CraneSpec, s: CraneSettings, d: Designs) -> dict[s
 def inertia_range_study(spec: CraneSpec, s: CraneSettings, d: Designs) -> dict[str, Any]:
     """Fixed LQIreset, LPV and GS LQIreset over the mass range and with a changing mass (stage 3)."""
     lo, hi = spec.mass_range
-    masses = list(s.range_masses) or [lo, d.m_design, hi]
+    md = d.m_design
+    masses = list(s.range_masses) or [lo, math.sqrt(lo * md), md, math.sqrt(md * hi), hi]
     spec.check_mass(masses, "settings.range_masses")
-    ratio = spec.params.angle_ratio
+    prm = spec.params
+    ratio = prm.angle_ratio
     n = round(s.step_time / s.dt_ctrl)
     w_ref = s.step_deg_s * DEG
     t_rel = 0.5 + s.step_duration
     v_ref, active = lever_sequence(n, s.dt_ctrl, [(0.0, 0.0), (0.5, w_ref / ratio), (t_rel, 0.0)], s.lever_ramp)
+    w_small = s.small_step_deg_s * DEG
+    v_small, a_small = lever_sequence(n, s.dt_ctrl, [(0.0, 0.0), (0.5, w_small / ratio), (t_rel, 0.0)],
+                                      s.lever_ramp)
     names = ["fixed LQIreset", "LPV", "GS LQIreset"]
     tabs = {"fixed LQIreset": d.tables["LQIreset"], "LPV": d.tables["LPV"], "GS LQIreset": d.tables["GS LQIreset"]}
     ps, recs, keys = [], [], []
@@ -353,14 +448,26 @@ def inertia_range_study(spec: CraneSpec, s: CraneSettings, d: Designs) -> dict[s
         for k in names:
             ps.append(_params(spec, s, tabs[k], True, v_ref, active, _x0(spec, s), m, True))
             recs.append(np.full(n, m))
-            keys.append((k, m))
+            keys.append((k, m, s.step_deg_s))
+    # small lever step (valves and pressures away from their limits) above the design mass
+    for m in [m for m in masses if m > md]:
+        for k in ("fixed LQIreset", "GS LQIreset"):
+            ps.append(_params(spec, s, tabs[k], True, v_small, a_small, _x0(spec, s), m, True))
+            recs.append(np.full(n, m))
+            keys.append((k, m, s.small_step_deg_s))
     res = _run(spec, s, ps, recs, s.step_time, s.seed + 1, _LOG)
-    rows, traces = [], {"time": res.time.tolist()}
-    for i, (k, m) in enumerate(keys):
+    rows, small_rows, traces = [], [], {"time": res.time.tolist()}
+    for i, (k, m, step) in enumerate(keys):
         r = res.scenario(i)
-        met = step_metrics(r.time, r["omega"], w_ref, 0.5, t_rel, r["p_low"], r["cavitation"])
-        rows.append({"controller": k, "mass_kg": m, **met})
-        traces[f"{k} @ {m:.3g} kg"] = r["omega"].tolist()
+        p_load = r["p1"] - prm.A2 / prm.A1 * r["p2"]
+        met = step_metrics(r.time, r["omega"], step * DEG, 0.5, t_rel, r["p_low"], r["cavitation"], p_load)
+        row = {"controller": k, "mass_kg": m, "step_deg_s": step, **met,
+               "t90_limit_s": accel_limit_t90(spec, m, step * DEG / ratio)}
+        if step == s.step_deg_s:
+            rows.append(row)
+            traces[f"{k} @ {m:.3g} kg"] = r["omega"].tolist()
+        else:
+            small_rows.append(row)
     # operator sequence with the mass changing from max to min and back
     rng = np.random.default_rng(s.seed)
     nq = round(s.sequence_time / s.dt_ctrl)
@@ -381,7 +488,8 @@ def inertia_range_study(spec: CraneSpec, s: CraneSettings, d: Designs) -> dict[s
                          "released_rms_deg_s": _rms(r["omega"][released]) / DEG,
                          "p_min_bar": float(r["p_low"].min()) / 1e5})
         seq[k] = r["omega"].tolist()
-    return {"rows": rows, "traces": traces, "sequence_rows": seq_rows, "sequence": seq}
+    return {"rows": rows, "small_step_rows": small_rows, "traces": traces, "sequence_rows": seq_rows,
+            "sequence": seq}
 
 
 def _meas(r) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -468,12 +576,103 @@ class CraneResult:
     inertia: dict[str, Any] = field(default_factory=dict)
     estimators: dict[str, Any] = field(default_factory=dict)
     mass: dict[str, Any] = field(default_factory=dict)
+    findings: list[dict[str, Any]] = field(default_factory=list)
     report_path: Path | None = None
 
     def to_json(self) -> dict[str, Any]:
         out = {k: _strip(getattr(self, k)) for k in ("design", "fixed", "inertia", "estimators", "mass")}
+        out["findings"] = self.findings
         out["settings"] = asdict(self.settings)
         return out
+
+
+def _pick(rows: list[dict[str, Any]], **kw: Any) -> dict[str, Any]:
+    hits = [r for r in rows if all(r.get(k) == v for k, v in kw.items())]
+    if len(hits) != 1:
+        raise KeyError(f"rows: expected one row with {kw}, found {len(hits)}")
+    return hits[0]
+
+
+def findings(res: CraneResult) -> list[dict[str, Any]]:
+    """The source's qualitative results as inequalities on the computed numbers (SPEC §7), one row each:
+    ``claim``, ``quantity`` (what is compared), ``value`` (the numbers), ``criterion`` and ``holds``."""
+    out: list[dict[str, Any]] = []
+
+    def add(claim: str, quantity: str, value: str, criterion: str, holds: bool) -> None:
+        out.append({"claim": claim, "quantity": quantity, "value": value, "criterion": criterion,
+                    "holds": bool(holds)})
+
+    fx, inr, des = res.fixed["rows"], res.inertia["rows"], res.design
+    lq, lqp = _pick(fx, controller="LQ"), _pick(fx, controller="LQpmin")
+    add("LQpmin avoids the cavitation of plain LQ (design mass, same step)",
+        "min pressure [bar], cavitation time [s]",
+        f"LQ {lq['p_min_bar']:.3g} bar / {lq['cavitation_s']:.3g} s; LQpmin {lqp['p_min_bar']:.3g} bar / "
+        f"{lqp['cavitation_s']:.3g} s", "LQ cavitates (> 0 s) and LQpmin stays above 1 bar",
+        lq["cavitation_s"] > 0.0 and lqp["cavitation_s"] == 0.0 and lqp["p_min_bar"] > 1.0)
+    masses = sorted({r["mass_kg"] for r in inr})
+    lo, hi, md = masses[0], masses[-1], des["m_design"]
+    f, g = _pick(inr, controller="fixed LQIreset", mass_kg=lo), _pick(inr, controller="GS LQIreset", mass_kg=lo)
+    pf = des["poles"]["fixed LQIreset"][0]
+    pn = des["poles"]["fixed LQIreset (no x5)"][0]
+    ratio = f["osc_first_bar"] / g["osc_first_bar"]
+    add("fixed LQIreset is badly damped at minimum inertia (lever released, non-linear plant)",
+        "load-pressure oscillation 0.5–1 s after release, fixed / GS; damping ratio estimated from the decay",
+        f"{f['osc_first_bar']:.3g} / {g['osc_first_bar']:.3g} bar = {ratio:.3g}x; ζ_est {f['osc_zeta']:.3g} at "
+        f"{f['osc_hz']:.3g} Hz (design model: ζ {pf['zeta_min']:.3g} at {pf['f_zeta_min_hz']:.3g} Hz; without the "
+        f"x5 blend spectral radius {pn['radius']:.4g})", "ratio > 10 and ζ_est < 0.1",
+        ratio > 10.0 and f["osc_zeta"] < 0.1)
+    lp = des["lpv"]
+    lpv = {m: _pick(inr, controller="LPV", mass_kg=m) for m in masses}
+    gs = {m: _pick(inr, controller="GS LQIreset", mass_kg=m) for m in masses}
+    fixed = {m: _pick(inr, controller="fixed LQIreset", mass_kg=m) for m in masses}
+    add("LPV is stable over the whole range", "smallest vertex-LMI eigenvalue; worst spectral radius (affine "
+        "grid, exact grid); settling time at each simulated mass",
+        f"{min(lp['lmi_min_eig']):.3g}; {lp['affine_grid_worst_radius']:.5f}, {lp['exact_grid_worst_radius']:.5f}; "
+        + ", ".join(f"{lpv[m]['settling_s']:.3g} s" for m in masses),
+        "LMI eig > 0, radii < 1, every settling time finite",
+        min(lp["lmi_min_eig"]) > 0 and lp["exact_grid_worst_radius"] < 1.0 and lp["affine_grid_worst_radius"] < 1.0
+        and all(math.isfinite(lpv[m]["settling_s"]) for m in masses))
+    sr = [lpv[m]["settling_s"] / gs[m]["settling_s"] for m in masses]
+    add("LPV is slower than the gain-scheduled LQIreset at every mass", "settling time LPV / GS at " +
+        ", ".join(f"{m:.3g}" for m in masses) + " kg", ", ".join(f"{x:.3g}" for x in sr), "every ratio > 1.1",
+        min(sr) > 1.1)
+    gr = max(p["radius"] for p in des["poles"]["GS LQIreset"])
+    add("the gain-scheduled LQIreset is stable and fast over the range",
+        "worst design-model spectral radius; settling time / acceleration limit t90 at each mass",
+        f"{gr:.4f}; " + ", ".join(f"{gs[m]['settling_s'] / gs[m]['t90_limit_s']:.3g}" for m in masses),
+        "radius < 1 and every settling time finite", gr < 1.0 and all(math.isfinite(gs[m]["settling_s"])
+                                                                       for m in masses))
+    cav = [m for m in masses if lpv[m]["cavitation_s"] > 0.0]
+    add("caveat: the LPV design has no lowest-pressure (x5) state", "LPV cavitation time [s] and min pressure "
+        "[bar] at each mass", "; ".join(f"{m:.3g} kg: {lpv[m]['cavitation_s']:.3g} s, {lpv[m]['p_min_bar']:.3g} bar"
+                                       for m in masses),
+        "reported, not claimed: LPV cavitates at " + (", ".join(f"{m:.3g}" for m in cav) or "no") + " kg",
+        not cav)
+    small = res.inertia.get("small_step_rows", [])
+    big = fixed[hi]["settling_s"] / gs[hi]["settling_s"]
+    txt = (f"{res.settings.step_deg_s:g} deg/s at {hi:.3g} kg: fixed {fixed[hi]['settling_s']:.3g} s, GS "
+           f"{gs[hi]['settling_s']:.3g} s (ratio {big:.3g}), acceleration limit t90 {gs[hi]['t90_limit_s']:.3g} s")
+    sm = [m for m in masses if m > md]
+    ratios = []
+    for m in sm:
+        a = _pick(small, controller="fixed LQIreset", mass_kg=m)
+        b = _pick(small, controller="GS LQIreset", mass_kg=m)
+        ratios.append(a["settling_s"] / b["settling_s"])
+        txt += (f"; {res.settings.small_step_deg_s:g} deg/s at {m:.3g} kg: fixed {a['settling_s']:.3g} s, GS "
+                f"{b['settling_s']:.3g} s")
+    add("fixed LQIreset is a bit slow above the design mass", "settling time fixed / GS above the design mass",
+        txt, "small step: every ratio > 1 (the large step is limited by the supply pressure for both)",
+        bool(ratios) and min(ratios) > 1.0)
+    if res.mass.get("rows"):
+        ekf = _pick(res.mass["rows"], estimator="EKF (mass state)")
+        rls = _pick(res.mass["rows"], estimator="RLS (variable forgetting)")
+        add("the EKF mass estimate converges and stays bounded where RLS drifts (poorly excited stretch)",
+            "mass error RMS while operated / max in the quiet stretch (EKF); quiet RMS RLS / EKF",
+            f"EKF {ekf['rms_active_pct']:.3g} % / {ekf['max_abs_quiet_pct']:.3g} %; RLS {rls['rms_quiet_pct']:.3g} % "
+            f"vs EKF {ekf['rms_quiet_pct']:.3g} %", "EKF < 20 % and < 20 %; RLS > 3x EKF",
+            ekf["rms_active_pct"] < 20.0 and ekf["max_abs_quiet_pct"] < 20.0
+            and rls["rms_quiet_pct"] > 3.0 * ekf["rms_quiet_pct"])
+    return out
 
 
 def _strip(d: dict[str, Any]) -> dict[str, Any]:
@@ -527,6 +726,7 @@ def run(settings: CraneSettings, out: str | Path, progress: Callable[[str], None
     done(STAGES[3])
     res.mass = mass_study(spec, settings, d)
     done(STAGES[4])
+    res.findings = findings(res)
     (out / "results.json").write_text(json.dumps(res.to_json(), default=float, indent=1))
     res.report_path = crane_report.write_report(res, spec, out)
     done(STAGES[5])

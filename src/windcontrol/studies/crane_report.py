@@ -128,11 +128,20 @@ def write_report(res: Any, spec: CraneSpec, out: Path) -> Path:
     rep.text(f"Plant file {spec.path.name}: {spec.spec.description}. Assumed (not in the source): "
              f"{', '.join(spec.spec.assumed)}. Equivalent mass range {spec.mass_range[0]:.3g}–"
              f"{spec.mass_range[1]:.3g} kg; design mass {res.design['m_design']:.3g} kg.")
+    rep.heading("Findings: the source's results as inequalities")
+    rep.text("Each row: the claim, the numbers it is judged on, the criterion, and whether it holds on this run. "
+             "'caveat' rows report a shortcoming of this implementation rather than a claim of the source.")
+    rep.table([{k: ("yes" if v is True else "NO" if v is False else v) for k, v in r.items()}
+               for r in getattr(res, "findings", [])], "Findings", "findings.csv")
     rep.heading("Designs")
     lp = res.design["lpv"]
     rep.text(f"LPV (ρ = 1/m): solver {lp['status']}, α = {lp['alpha']:.4g}, smallest vertex-LMI eigenvalue "
              f"{min(lp['lmi_min_eig']):.3g}; worst closed-loop spectral radius {lp['affine_grid_worst_radius']:.5f} "
              f"on the affine model grid and {lp['exact_grid_worst_radius']:.5f} on exact discretisations.")
+    rep.text("Poles of the gains as simulated: the LQIreset designs with the lowest-pressure state x5 are blended "
+             "between its two linearisations by the share of ∂x5/∂p1 at the reference pressures (as the "
+             "controller does at the operating point); 'fixed LQIreset (no x5)' is the same LQI design without the "
+             "x5 penalty, for reference.")
     rows = []
     for name, lst in res.design["poles"].items():
         for p in lst:
@@ -144,7 +153,26 @@ def write_report(res: Any, spec: CraneSpec, out: Path) -> Path:
     rep.figure(fig_pressures(res.fixed), "pressures", "Chamber pressures with and without the pmin state")
     rep.figure(fig_steps(res.fixed), "steps", "Step responses in angular velocity")
     rep.heading("Controllers across the inertia range")
+    rep.text("Residual oscillation after release: the load pressure p1 − (A2/A1)·p2 band-passed 4–30 Hz, RMS from "
+             "0.5 s after the release (osc_bar) and over the first 0.5 s of that window (osc_first_bar); its decay "
+             "rate and damping ratio are estimated from the log envelope where a free decay is visible (NaN where "
+             "the residual is noise-driven). t90_limit_s: the shortest possible time to 90 % of the step with full "
+             "supply pressure on the piston side (acceleration limit of the plant).")
     rep.table(res.inertia["rows"], "Step and release at constant masses", "inertia_range.csv")
+    lpv_rows = [r for r in res.inertia["rows"] if r["controller"] == "LPV"]
+    cav = [r for r in lpv_rows if r["cavitation_s"] > 0.0]
+    if cav:
+        rep.text("Caveat — the LPV controller cavitates: its LMI synthesis certifies stability (spectral radius "
+                 "bound) only and has no lowest-pressure state x5, so nothing keeps the expanding chamber's pressure "
+                 "up when braking the heavier masses: " + "; ".join(
+                     f"{r['mass_kg']:.3g} kg: p_min {r['p_min_bar']:.3g} bar, cavitation {r['cavitation_s']:.3g} s"
+                     for r in cav) + ". The LQ-based designs carry x5 through a pressure-dependent blend of two "
+                 "linearisations, which is not part of this LPV synthesis (one affine K(ρ)); an ℓ2-bounded LPV "
+                 "variant penalising both chamber pressures was tried during development and still cavitated from "
+                 "2e6 kg, so it is not used. Read the LPV rows above as stable but not cavitation-free.")
+    if res.inertia.get("small_step_rows"):
+        rep.table(res.inertia["small_step_rows"], "Small lever step above the design mass (no valve or pressure "
+                  "limit reached)", "small_step.csv")
     rep.figure(fig_inertia(res.inertia), "inertia", "Fixed LQIreset, LPV and gain-scheduled LQIreset")
     rep.table(res.inertia["sequence_rows"], "Operator sequence with the mass changing max → min → max",
               "sequence.csv")

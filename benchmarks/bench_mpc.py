@@ -14,6 +14,7 @@ Target (issue 13): ≤ 5 ms per NMPC activation at 10 Hz.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
@@ -22,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import windcontrol
-from windcontrol.control import mpc
+from windcontrol.control import mpc, rapc, reduced
 from windcontrol.models.turbine import load_turbine
 
 
@@ -51,7 +52,7 @@ def main() -> None:
     args = ap.parse_args()
     tb = load_turbine("nrel5mw")
     print(f"windcontrol {windcontrol.__version__}, JAX {jax.__version__} ({jax.default_backend()}), "
-          f"Python {platform.python_version()}, {platform.machine()}")
+          f"Python {platform.python_version()}, {platform.machine()}, load average {os.getloadavg()[0]:.1f}")
     rows = []
     for it in (1, 3, 5):
         c = mpc.nmpc(tb, mpc.NMPCSettings(n_iter=it))
@@ -59,15 +60,16 @@ def main() -> None:
         rows.append((f"NMPC activation, 6 states, Tp = 2 s, {it} GN iteration(s)", ms, comp))
     c = mpc.nmpc(tb, mpc.NMPCSettings(Tp=4.0))
     rows.append(("NMPC activation, 6 states, Tp = 4 s, 3 GN iterations", *_time_steps(c, args.calls)))
-    r = mpc.rapc(tb)
+    r = rapc.rapc(tb)
     rows.append(("RAPC step (EKF on 50 weights + Adam on 58, Tp = 2 s)", *_time_steps(r, args.calls)))
-    lq = mpc.reference_lqr(tb, 0.1)
+    lq = reduced.reference_lqr(tb, 0.1)
 
     class _Wrap:  # the LQR has no .reference; time it through the same helper
         def __init__(self, ctrl):
             self.step, self.init, self.params, self.reference = ctrl.step, ctrl.init, ctrl.params, ctrl
 
     rows.append(("reference LQR step (schedule lookup)", *_time_steps(_Wrap(lq), args.calls)))
+    print(f"load average after: {os.getloadavg()[0]:.1f}")
     print(f"{'case':<62} {'ms/call (median)':>17} {'compile s':>10}")
     for name, ms, comp in rows:
         print(f"{name:<62} {ms:>17.3f} {comp:>10.1f}")

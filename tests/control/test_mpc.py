@@ -1,14 +1,17 @@
-"""NMPC, reference LQR and RAPC on the NREL 5-MW reduced model (issue 13)."""
+"""NMPC, the reference LQR and the shared reduced-model rollout on the NREL 5-MW (issue 13); RAPC in
+test_rapc.py."""
 
 from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.integrate
 
-from windcontrol.control import mpc
+from windcontrol.control import mpc, reduced
 from windcontrol.errors import ConfigError
 from windcontrol.studies import predictive as pr
 
@@ -32,6 +35,39 @@ def test_reduced_model_trim_is_steady(nrel5mw):
         assert abs(dx[3]) < 1e-6 * nrel5mw.rated_torque
 
 
+def test_rollout_and_cost_match_independent_computation(nrel5mw):
+    """The prediction both controllers share: an open-loop plan (seeded random moves about the 15 m/s trim, inside
+    the pitch-rate limit so the dynamics are smooth) rolled out by ``reduced.rollout`` against scipy's adaptive
+    RK45 (rtol 1e-10) on the plant's derivatives with the same zero-order-hold inputs. With 20 RK4 sub-steps
+    (h = 5 ms) every state agrees within 1e-5 of its scale (seen 2e-6). With the controllers' default 2 sub-steps
+    (h = 50 ms, longer than the 20 ms converter lag, which RK4 then integrates coarsely: torque off by ~0.6 of
+    1e5 N m) the rotor speed the cost acts on is still within 1e-3 of 0.1 rad/s (seen 3e-4). The stage cost from
+    ``stage_residuals`` equals the plain numpy sum dt Σ (qx (x − x*)² + ru (u − u*)²) on the same trajectory."""
+    lqr = mpc.reference_lqr(nrel5mw, 0.1)
+    plant = mpc.reduced_plant(nrel5mw)
+    xs, us = lqr.trim(15.0)
+    U = us + np.random.default_rng(3).normal(size=(20, 2)) * np.array([5e4, 0.005])
+    p = nrel5mw.params
+    f = jax.jit(lambda y, u: plant.derivatives(y, u, jnp.array([15.0])))
+    x, ref = xs.copy(), []
+    for u in U:
+        x = scipy.integrate.solve_ivp(lambda t, y, u=u: np.asarray(f(y, u)), (0.0, 0.1), x, rtol=1e-10,
+                                      atol=1e-12).y[:, -1]
+        ref.append(x)
+    ref = np.array(ref)
+    scale = np.array([0.1, 0.05, 0.05, 1e5, 0.1, 0.1])
+    for n_sub, tol, idx in ((20, 1e-5, slice(None)), (2, 1e-3, 0)):
+        _, X, Ur = reduced.rollout(lambda x, u, s, n=n_sub: reduced.rk4(p, x, u, 15.0, 0.1 / n, n),
+                                   lambda x, up, s: s, jnp.asarray(xs), jnp.asarray(us), jnp.asarray(U))
+        assert np.max(np.abs((np.asarray(X) - ref) / scale)[:, idx]) < tol
+    np.testing.assert_array_equal(np.asarray(Ur), U)
+    qx, ru = lqr.weights.arrays()
+    r = reduced.stage_residuals(lqr.params, jnp.asarray(qx), jnp.asarray(ru), jnp.asarray(ref), jnp.asarray(U),
+                                jnp.full(20, 15.0), 0.1)
+    direct = 0.1 * np.sum(qx * (ref - xs) ** 2) + 0.1 * np.sum(ru * (U - us) ** 2)
+    assert float(jnp.sum(r * r)) == pytest.approx(direct, rel=1e-10)
+
+
 def test_nmpc_respects_bounds_every_step(eog_run, nrel5mw):
     r, ctrl = eog_run["nmpc"], eog_run["controller"]
     b = ctrl.reference.bounds
@@ -46,28 +82,16 @@ def test_nmpc_respects_bounds_every_step(eog_run, nrel5mw):
 
 
 def test_nmpc_lowers_tracking_cost_vs_lqr_on_eog(eog_run):
-    """Deterministic run (no noise): the NMPC optimises the same stage cost with the LQR's DARE as terminal weight,
-    so its realised cost must be lower; the margin seen is ~1 %, the inequality is strict."""
+    """Deterministic run (no noise, EOG class I B at 15 m/s, pitch rate bounded to 4 °/s for both controllers):
+    the NMPC optimises the same stage cost as the LQR with the LQR's DARE as terminal weight and handles the rate
+    bound in its plan. Seen: total cost −0.85 %, speed term −2.2 % (3 and 6 GN iterations agree to 4 digits, so
+    the optimisation has converged; the LQR is near-optimal for this cost wherever the bound is inactive, and
+    without wind preview a longer window cannot see the gust). Margins: 0.5 % on the total, 1 % on the speed term
+    — above the run-to-run numerical noise of a deterministic simulation (≪ 0.01 %), below the gains seen."""
     c_n, c_l = eog_run["cost_nmpc"], eog_run["cost_lqr"]
-    assert c_n["total"] < c_l["total"]
-    assert c_n["speed"] < c_l["speed"]
+    assert c_n["total"] < (1 - 5e-3) * c_l["total"]
+    assert c_n["speed"] < (1 - 1e-2) * c_l["speed"]
     assert np.isfinite(eog_run["nmpc"]["omega_r"]).all()
-
-
-def test_rapc_learns_off_design_and_beats_reference(nrel5mw):
-    """Iced rotor (cp × 0.8, ct × 0.9), 16 m/s class-B turbulence, seed 1, 40 s: the augmented model's one-step
-    prediction error falls from the reference model's (untrained network) to below 0.6 of it; the regulation
-    error over the second half is lower than the reference LQR's (seen: about half)."""
-    iced = pr.degraded_turbine(nrel5mw, 0.8, 0.9)
-    out = pr.rapc_comparison(nrel5mw, off_design=iced, duration=40.0, with_pid=False)
-    ea, er = out["pred_err_aug"], out["pred_err_ref"]
-    late = slice(len(ea) // 2, None)
-    assert ea[late].mean() < 0.6 * er[late].mean()
-    # at the first prediction the network (zero output layer) is untrained: the errors coincide; learning then
-    # takes the ratio from 1 to below 0.6 (it happens within the first seconds)
-    assert ea[1] == pytest.approx(er[1], rel=1e-9)
-    assert ea[late].mean() / er[late].mean() < 0.6 * ea[1] / er[1]
-    assert out["err_rapc"] < 0.8 * out["err_lqr"]
 
 
 @pytest.mark.parametrize("kw, field", [
@@ -90,12 +114,6 @@ def test_bounds_weights_rapc_errors():
         mpc.TrackingWeights(omega=float("nan"))
     with pytest.raises(ConfigError, match=r"weights\.pitch"):
         mpc.TrackingWeights(pitch=0.0)
-    with pytest.raises(ConfigError, match=r"settings\.learning_rate"):
-        mpc.RAPCSettings(learning_rate=float("inf"))
-    with pytest.raises(ConfigError, match=r"settings\.Tp"):
-        mpc.RAPCSettings(Tp=1.01)
-    with pytest.raises(ConfigError, match=r"settings\.defect_scale"):
-        mpc.RAPCSettings(defect_scale=(0.1, -1.0))
 
 
 def test_reference_lqr_errors(nrel5mw):
@@ -103,5 +121,3 @@ def test_reference_lqr_errors(nrel5mw):
         mpc.reference_lqr(nrel5mw, 0.1, winds=[10.0, 11.0, 13.0])
     with pytest.raises(ConfigError, match="dt"):
         mpc.reference_lqr(nrel5mw, -0.1)
-    with pytest.raises(ConfigError, match="degraded|cp_factor"):
-        pr.degraded_turbine(nrel5mw, cp_factor=0.0)

@@ -20,7 +20,16 @@ Gains (u = β* − K(ψ)(x̄ − x̄*), x̄ = x without ψ, linearised about the
 (a) :func:`periodic_lqr` integrates the Riccati differential equation backward over revolutions until its solution
 is periodic; (b) :func:`sampled_lqr` solves the steady Riccati equation at azimuth samples and interpolates the gains;
 (c) :func:`averaged_lqr` solves it once for the matrices averaged over a revolution; :func:`collective_lqr` is the
-collective reference (one pitch command for all blades). :func:`estimate_shear` reconstructs V_s, V_c of
+collective reference (one pitch command for all blades).
+
+What the designs optimise: the LQ criterion ∫ (x̄ᵀQx̄ + uᵀRu) dt of the *linear periodic* model ẋ̄ = A(ψ)x̄ + B(ψ)u
+about the uniform-wind trim, i.e. the transient from an initial deviation (or, equivalently, the mean cost under
+white-noise forcing). On that criterion (a) is optimal among all feedback laws, so (b) and (c) cannot beat it;
+:func:`linear_lq_cost` evaluates it by simulation. The deterministic 1P forcing of shear and tower shadow is *not*
+part of the design model (the drift f(ψ, x̄*, u*) ≠ 0 is left out), so the 1P load reduction in the non-linear
+simulation is a by-product of the flap-state feedback and no design is optimal for it: there the ordering of
+(a)/(b)/(c) is an outcome, not a theorem (in the NREL 5-MW case (c) comes out ~2 % lower in 1P p2p at ~1 % more
+pitch duty; see :func:`compare_cyclic`). :func:`estimate_shear` reconstructs V_s, V_c of
 V(t, ψ) = V_0 + V_s sin ψ + V_c cos ψ from the blade-root moments.
 """
 
@@ -41,7 +50,7 @@ from windcontrol.models.plant import Plant
 
 __all__ = ["IPCParams", "ipc_plant", "IPCDesign", "PeriodicGainController", "linear_periodic", "periodic_lqr",
            "sampled_lqr", "averaged_lqr", "collective_lqr", "blade_load_metrics", "estimate_shear",
-           "wind_harmonics", "compare_cyclic", "IPC_WEIGHTS"]
+           "wind_harmonics", "linear_lq_cost", "compare_cyclic", "IPC_WEIGHTS"]
 
 Array = jax.Array
 _TWO_PI = 2.0 * math.pi
@@ -432,17 +441,72 @@ def estimate_shear(result: Any, plant: Plant, turbine: Any, wind: float, t_from:
     return float(-v_ph.imag), float(v_ph.real)
 
 
+def linear_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, x0: Any, *,
+                   weights: dict[str, float] | None = None, revolutions: int = 15, n_fine: int = 576) -> np.ndarray:
+    """LQ cost ∫₀^{T_end} (x̄ᵀQx̄ + uᵀRu) dt of the linear periodic closed loop ẋ̄ = (A(ψ) − B(ψ)K(ψ)) x̄ from each
+    initial deviation ``x0`` (n, 10) [SI], ψ = Ω t, with ``design``'s gain table interpolated as in
+    :class:`PeriodicGainController` (no saturation, no forcing) and the design weights Q, R.
+
+    This is the criterion the three cyclic designs minimise (for the periodic design its exact value is
+    x̄₀ᵀP(0)x̄₀). Integrated by RK4 with step 2T/``n_fine`` (T one revolution) over ``revolutions`` revolutions.
+
+    Returns
+    -------
+    (n,) costs [-].
+
+    Raises
+    ------
+    ConfigError
+        ``x0`` not of shape (n, 10); ``n_fine`` not an even integer >= 8; ``revolutions`` < 1.
+    """
+    X = np.atleast_2d(np.asarray(x0, dtype=float))
+    if X.ndim != 2 or X.shape[1] != 10 or not np.all(np.isfinite(X)):
+        raise ConfigError(f"x0: expected finite initial deviations of shape (n, 10), found shape {X.shape}")
+    if not (isinstance(n_fine, int) and n_fine >= 8 and n_fine % 2 == 0):
+        raise ConfigError(f"n_fine: expected an even integer >= 8, found {n_fine!r}")
+    if not (isinstance(revolutions, int) and revolutions >= 1):
+        raise ConfigError(f"revolutions: expected an integer >= 1, found {revolutions!r}")
+    A, B, _, _, w = linear_periodic(plant, turbine, design.wind, n_fine)
+    Q, R = _weights(plant, weights)
+    n = design.K.shape[0]
+    s = np.arange(n_fine) * n / n_fine
+    i0 = np.floor(s).astype(int) % n
+    a = (s - np.floor(s))[:, None, None]
+    K = design.K[i0] * (1 - a) + design.K[(i0 + 1) % n] * a
+    Acl = A - np.einsum("kij,kjl->kil", B, K)
+    L = Q + np.einsum("kji,jl,klm->kim", K, R, K)
+    h2 = 2.0 * (_TWO_PI / w) / n_fine  # RK4 step [s]; samples k, k+1, k+2 are its start, midpoint and end
+    Xc, J = X.copy(), np.zeros(X.shape[0])
+    cost = lambda xx, k: np.einsum("ni,ij,nj->n", xx, L[k % n_fine], xx)  # noqa: E731
+    for _ in range(revolutions):
+        for k in range(0, n_fine, 2):
+            m, e = (k + 1) % n_fine, (k + 2) % n_fine
+            k1 = Xc @ Acl[k].T
+            x2 = Xc + 0.5 * h2 * k1
+            k2 = x2 @ Acl[m].T
+            x3 = Xc + 0.5 * h2 * k2
+            k3 = x3 @ Acl[m].T
+            x4 = Xc + h2 * k3
+            k4 = x4 @ Acl[e].T
+            J += (h2 / 6.0) * (cost(Xc, k) + 2 * cost(x2, m) + 2 * cost(x3, m) + cost(x4, e))
+            Xc = Xc + (h2 / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    return J
+
+
 def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, dt: float = 0.01,
-                   weights: dict[str, float] | None = None, n_psi: int = 72, plant: Plant | None = None
-                   ) -> dict[str, Any]:
+                   weights: dict[str, float] | None = None, n_psi: int = 72, plant: Plant | None = None,
+                   n_initial: int = 8, seed: int = 0) -> dict[str, Any]:
     """Collective vs cyclic (a) periodic, (b) sampled, (c) averaged LQR in steady sheared wind with tower shadow.
 
     Returns
     -------
-    dict: ``metrics`` {method: blade_load_metrics over the second half, plus ``lq_cost``: the mean of the design's
-    quadratic criterion (speed, root-moment and pitch deviations from trim, normalised) [-]},
+    dict: ``metrics`` {method: blade_load_metrics over the second half of the non-linear run, plus ``lq_cost``:
+    the mean of the design's quadratic criterion along that forced run (speed, root-moment and pitch deviations from
+    trim, normalised) [-], and ``linear_cost`` (n_initial,): :func:`linear_lq_cost` from ``n_initial`` seeded
+    initial deviations (normal, std 0.05 rad/s, 1°, 0.1 m, 0.2 m/s for speed, pitch, flap, flap rate) [-]},
     ``results`` {method: SimResult},
-    ``designs``, ``shear_true`` (V_s, V_c) [m/s] and ``shear_estimate`` (from the collective run) [m/s].
+    ``designs``, ``shear_true`` (V_s, V_c) [m/s], ``shear_estimate`` (from the collective run) [m/s] and
+    ``initial_deviations`` (n_initial, 10) [SI].
     """
     from windcontrol.sim import simulate
 
@@ -468,7 +532,11 @@ def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, 
             j = j + ((r[f"root_moment_{i + 1}"][sel] - kq * xs[4 + i]) / w["moment"]) ** 2
             j = j + ((r[f"pitch_{i + 1}"][sel] - xs[1 + i]) / w["pitch"]) ** 2
         metrics[k]["lq_cost"] = float(np.mean(j))
+    scale = np.array([0.05, *[math.radians(1.0)] * 3, *[0.1] * 3, *[0.2] * 3])
+    X0 = np.random.default_rng(seed).normal(size=(n_initial, 10)) * scale
+    for k, d in designs.items():
+        metrics[k]["linear_cost"] = linear_lq_cost(d, plant, turbine, X0, weights=weights)
     _, vs, vc = wind_harmonics(plant, wind)
     est = estimate_shear(results["collective"], plant, turbine, wind, 0.5 * duration)
     return {"metrics": metrics, "results": results, "designs": designs, "shear_true": (vs, vc),
-            "shear_estimate": est}
+            "shear_estimate": est, "initial_deviations": X0}

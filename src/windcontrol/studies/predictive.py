@@ -4,6 +4,11 @@ conditions; cyclic pitch (see :func:`windcontrol.control.ipc.compare_cyclic`).
 
 The off-design plant is the full turbine plant with its cp (and optionally ct) table scaled, the way ice accretion
 degrades the airfoils, or with another air density; the controllers keep the nominal reduced model.
+
+The PID of the comparison is the baseline controller (pole-placement gain-scheduled pitch PI + torque law) with its
+closed-loop natural frequency ω_n and damping ζ tuned by :func:`tune_pid`: a grid search on the *nominal* turbine
+minimising the same regulation error as the comparison, on a turbulent record whose seed differs from the
+evaluation seed (so the PID is tuned as well as the LQR/RAPC are designed: on the nominal model, for this cost).
 """
 
 from __future__ import annotations
@@ -15,14 +20,14 @@ from typing import Any
 import numpy as np
 
 from windcontrol.control import mpc
-from windcontrol.control.baseline import baseline_controller
+from windcontrol.control.baseline import BaselineSettings, baseline_controller
 from windcontrol.errors import ConfigError
 from windcontrol.models import aero
 from windcontrol.models import wind as windmod
 from windcontrol.models.turbine import Turbine
-from windcontrol.sim import ActuatorLimits, simulate
+from windcontrol.sim import ActuatorLimits, simulate, simulate_batch
 
-__all__ = ["degraded_turbine", "nmpc_vs_lqr_eog", "rapc_comparison", "regulation_error"]
+__all__ = ["degraded_turbine", "nmpc_vs_lqr_eog", "rapc_comparison", "regulation_error", "tune_pid"]
 
 _LOG = ["omega_r", "omega_g", "pitch", "tower_v", "torque_gen_cmd", "pitch_cmd", "wind", "power"]
 
@@ -85,7 +90,8 @@ def nmpc_vs_lqr_eog(turbine: Turbine, *, v_hub: float = 15.0, duration: float = 
 
 def rapc_comparison(turbine: Turbine, *, off_design: Turbine | None = None, v_mean: float = 16.0,
                     duration: float = 60.0, seed: int = 1, settings: mpc.RAPCSettings | None = None,
-                    dt_plant: float = 0.01, with_pid: bool = True) -> dict[str, Any]:
+                    dt_plant: float = 0.01, with_pid: bool = True, pid_settings: BaselineSettings | None = None
+                    ) -> dict[str, Any]:
     """RAPC, its reference LQR and the baseline PID on the same turbulent wind (Kaimal, class B).
 
     Parameters
@@ -93,13 +99,15 @@ def rapc_comparison(turbine: Turbine, *, off_design: Turbine | None = None, v_me
     turbine : Turbine  the nominal turbine (the controllers' model)
     off_design : Turbine, optional  the plant actually simulated (default: the nominal one)
     v_mean : mean hub wind [m/s];  duration : [s];  seed : wind seed [-];  dt_plant : RK4 step [s]
-    settings : RAPCSettings, optional;  with_pid : also run the baseline controller
+    settings : RAPCSettings, optional;  with_pid : also run the baseline controller (PID)
+    pid_settings : BaselineSettings, optional  the PID's tuning (default: :func:`tune_pid` on the nominal turbine at
+        ``v_mean`` with the tuning seeds ``seed + 100``, ``seed + 101``: other records than the evaluation's)
 
     Returns
     -------
     dict: results ``rapc``, ``lqr``, ``pid``; regulation errors ``err_rapc``, ``err_lqr``, ``err_pid`` (second half
     of the run, see :func:`regulation_error`); ``pred_err_aug``, ``pred_err_ref`` (n,) one-step prediction errors of
-    the augmented and the reference model [-] (norm of the normalised defects); ``controller``.
+    the augmented and the reference model [-] (norm of the normalised defects); ``controller``; ``pid_settings``.
     """
     S = settings or mpc.RAPCSettings()
     ctrl = mpc.rapc(turbine, S)
@@ -115,7 +123,11 @@ def rapc_comparison(turbine: Turbine, *, off_design: Turbine | None = None, v_me
     w_r = turbine.operation.rated_rotor_speed
     t_half = 0.5 * duration
     if with_pid:
-        pid = baseline_controller(turbine, dt=0.01)
+        if pid_settings is None:
+            pid_settings, _ = tune_pid(turbine, v_mean=v_mean, duration=duration, seeds=(seed + 100, seed + 101),
+                                       dt_plant=dt_plant)
+        pid = baseline_controller(turbine, dt=0.01, settings=pid_settings)
+        out["pid_settings"] = pid_settings
         out["pid"] = simulate(plant, pid, w, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, actuators=lim,
                               log=_LOG)
         out["err_pid"] = regulation_error(out["pid"], w_r, t_from=t_half)
@@ -124,6 +136,52 @@ def rapc_comparison(turbine: Turbine, *, off_design: Turbine | None = None, v_me
     out["pred_err_aug"] = out["rapc"].metadata["pred_err_aug"]
     out["pred_err_ref"] = out["rapc"].metadata["pred_err_ref"]
     return out
+
+
+def tune_pid(turbine: Turbine, *, v_mean: float = 16.0, duration: float = 40.0, seeds: Any = (101, 102),
+             omega_n: Any = (0.3, 0.45, 0.6, 0.75, 0.9, 1.2), zeta: Any = (0.3, 0.5, 0.7, 1.0),
+             dt_plant: float = 0.01) -> tuple[BaselineSettings, dict[tuple[float, float], float]]:
+    """Tune the baseline pitch PI for the regulation error on the nominal turbine by grid search.
+
+    Every (ω_n, ζ) of the grid gives pole-placement gains (:class:`~windcontrol.control.baseline.BaselineSettings`);
+    all variants run in one batch on ``turbine``'s full plant in Kaimal class-B turbulence (``v_mean``, one record
+    per seed of ``seeds``, ``duration``) with the turbine's actuator limits, and the one with the lowest
+    :func:`regulation_error` over the second half, averaged over the records, wins.
+
+    Parameters
+    ----------
+    turbine : Turbine  the nominal turbine;  v_mean : mean hub wind [m/s];  duration : [s];  seeds : tuning seeds
+    omega_n : candidate closed-loop natural frequencies [rad/s];  zeta : candidate damping ratios [-]
+    dt_plant : RK4 step [s]
+
+    Returns
+    -------
+    The best settings and the mean regulation error [-] of every grid point {(ω_n, ζ): error}.
+
+    Raises
+    ------
+    ConfigError
+        An empty grid or invalid values (from :class:`BaselineSettings`).
+    """
+    grid = [(float(a), float(b)) for a in np.atleast_1d(omega_n) for b in np.atleast_1d(zeta)]
+    if not grid:
+        raise ConfigError("omega_n, zeta: expected non-empty grids of candidate values, found an empty one")
+    ctrls = [baseline_controller(turbine, dt=0.01, settings=BaselineSettings(omega_n=a, zeta=b)) for a, b in grid]
+    plant = turbine.plant("full")
+    seeds = [int(k) for k in np.atleast_1d(seeds)]
+    if not seeds:
+        raise ConfigError("seeds: expected at least one tuning seed, found none")
+    winds = [windmod.kaimal(v_mean, duration, 0.05, k, hub_height=turbine.hub_height) for k in seeds]
+    x0, u0 = ctrls[0].initial_plant_state(plant, v_mean)
+    r = simulate_batch(plant, ctrls[0], winds, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0,
+                       controller_params=[c.params for c in ctrls], actuators=ActuatorLimits.for_turbine(turbine),
+                       log=["omega_r", "tower_v"], common_random_numbers=True)
+    w_r = turbine.operation.rated_rotor_speed
+    n_s = len(seeds)
+    errs = {g: float(np.mean([regulation_error(r.scenario(i * n_s + j), w_r, t_from=0.5 * duration)
+                              for j in range(n_s)])) for i, g in enumerate(grid)}
+    best = min(errs, key=errs.get)
+    return BaselineSettings(omega_n=best[0], zeta=best[1]), errs
 
 
 def _run_rapc(plant: Any, ctrl: mpc.RAPCController, w: Any, duration: float, dt_plant: float, x0: np.ndarray,

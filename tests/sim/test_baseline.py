@@ -22,9 +22,17 @@ def test_design_schedule(nrel5mw, nrel_ctrl):
     p, s = nrel_ctrl.params, nrel_ctrl.schedule
     assert 11.0 < nrel_ctrl.wind_rated_model < 12.0  # NREL report: 11.4 m/s
     assert np.all(np.diff(s["pitch"]) > 0) and np.all(s["b"] < 0)
-    # pole placement: s² − (a + b kp) s − b ki = s² + 2ζωn s + ωn²
-    assert_allclose(-(s["a"] + s["b"] * s["kp"]), 2 * 0.7 * 0.6, rtol=1e-12)
-    assert_allclose(-s["b"] * s["ki"], 0.36, rtol=1e-12)
+    # pole placement on the design linearisation: s² − (a + b kp) s − b ki = s² + 2ζωn s + ωn²
+    assert_allclose(-(s["a_design"] + s["b_design"] * s["kp"]), 2 * 0.7 * 0.6, rtol=1e-12)
+    assert_allclose(-s["b_design"] * s["ki"], 0.36, rtol=1e-12)
+    # the design is the rotor's own linearisation from the gain-cap pitch (4°) up; below it, the one at 4°, so the
+    # gains stay finite where ∂QA/∂β → 0 at fine pitch (uncapped K_p there was 14 s; see tests/control/test_baseline_*)
+    floor = nrel_ctrl.settings.gain_pitch_floor
+    up = s["pitch"] >= floor
+    assert 0 < np.sum(~up) < 10
+    assert_allclose(s["a_design"][up], s["a"][up], rtol=0) and assert_allclose(s["b_design"][up], s["b"][up], rtol=0)
+    assert_allclose(s["b_design"][~up], np.interp(floor, s["pitch"], s["b"]), rtol=1e-12)
+    assert np.all(np.abs(s["b"][~up]) < np.abs(s["b_design"][~up]))
     # torque law: K ω² in region 2, constant power above the minimum pitch, continuous across regions
     w2 = 0.5 * (float(p.omega_15) + float(p.omega_25))
     assert_allclose(float(torque_law(p, w2, 0.0)), nrel5mw.k_opt * w2**2, rtol=1e-12)
@@ -70,7 +78,10 @@ def test_eog_at_rated_wind_stays_under_120_percent(nrel5mw, nrel_plant, nrel_ctr
 
 @pytest.mark.parametrize("name", ["nrel5mw", "nwp400"])
 def test_runs_across_3_to_25(name, nrel5mw, nrel_plant, nrel_ctrl, nrel_act):
-    """Both turbines, turbulent (NTM class B) winds from 3 to 25 m/s: finite, speeds bounded, power <= ~rated."""
+    """Both turbines, turbulent (NTM class B) winds from 3 to 25 m/s: finite, speeds bounded, power <= ~rated.
+    Peak speed ≤ 125 % of rated (was a loose 160 % before the near-rated fix; measured worst now 118.6 %,
+    nrel5mw at 25 m/s; the same bound as the 25 m/s hub-wind test in tests/control/test_baseline_near_rated.py);
+    above-rated mean speed within 3 % (measured ≤ 0.3 %; was 10 %)."""
     from windcontrol.models.turbine import load_turbine
 
     if name == "nrel5mw":
@@ -84,8 +95,8 @@ def test_runs_across_3_to_25(name, nrel5mw, nrel_plant, nrel_ctrl, nrel_act):
         res = _run(plant, ctrl, act, wind)
         s = res.summary()
         assert all(np.all(np.isfinite(x)) for x in res.signals.values())
-        assert 0.0 < s["rotor_speed_mean"] < 1.1 * w_r and s["rotor_speed_max"] < 1.6 * w_r
+        assert 0.0 < s["rotor_speed_mean"] < 1.1 * w_r and s["rotor_speed_max"] < 1.25 * w_r
         assert 0.0 < s["power_mean"] < 1.05 * t.operation.rated_power
         if v >= 18.0:
             assert s["pitch_mean"] > math.radians(5)
-            assert abs(s["rotor_speed_mean"] / w_r - 1) < 0.1
+            assert abs(s["rotor_speed_mean"] / w_r - 1) < 0.03

@@ -239,8 +239,9 @@ class WindScheduledPID:
         return new, jnp.stack([q, beta])
 
     def initial_plant_state(self, plant: Any, wind: float) -> tuple[np.ndarray, np.ndarray]:
-        """Steady initial state and inputs of ``plant`` at ``wind`` [m/s] (the baseline torque law's trim)."""
-        return self.baseline.initial_plant_state(plant, wind)
+        """Steady initial state and inputs of ``plant`` at ``wind`` [m/s] (the baseline torque law's trim, without
+        the baseline's peak shaving, which this pitch loop does not have)."""
+        return self.baseline.initial_plant_state(plant, wind, peak_shaving=False)
 
 
 def wind_scheduled_pid(turbine: Any, gains: PIDGains | None = None, *, dt: float = 0.01,

@@ -512,21 +512,97 @@ def emulate_cmd(
     log: Annotated[Path | None, typer.Option(help="CSV log of the loop signals (SI units).")] = None,
     token: Annotated[str | None, typer.Option(help="Token the page must send (required off 127.0.0.1).")] = None,
     seed: Annotated[int, typer.Option(help="Seed of the virtual rig.")] = 0,
+    log_dir: Annotated[Path | None, typer.Option(help="Folder of the logs started from the page (Parquet; "
+                                                      "default ./emulator-logs).")] = None,
+    io_timeout: Annotated[float | None, typer.Option(help="Reply deadline of one device exchange \\[s] "
+                                                          "(default 0.4 period, at most 20 ms).")] = None,
+    kp: Annotated[float, typer.Option(help="Compensation PI gain \\[-] (see tune-compensation).")] = 0.2,
+    ki: Annotated[float, typer.Option(help="Compensation PI integral gain \\[1/s].")] = 20.0,
 ) -> None:
-    """Real-time turbine emulator with its operator page (loop and rig in their own processes)."""
+    """Real-time turbine emulator with its operator page (loop and rig in their own processes).
+
+    Ctrl-C or SIGTERM runs the clean shutdown: torque reference 0, logs closed, rig stopped.
+    """
     from windcontrol.emulator.loop import EmulatorConfig
     from windcontrol.emulator.session import run_emulate
     from windcontrol.errors import ConfigError
 
     if not 1.0 <= rate <= 1000.0:
         raise ConfigError(f"--rate: expected 1–1000 Hz, found {rate:g}")
-    cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation)
+    cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation,
+                         io_timeout=io_timeout, kp=kp, ki=ki)
 
     def ready(info: dict) -> None:
         console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}")
         sys.stdout.flush()
 
-    run_emulate(turbine, rig, http, config=cfg, log_path=log, token=token, seed=seed, on_ready=ready)
+    run_emulate(turbine, rig, http, config=cfg, log_path=log, token=token, seed=seed, on_ready=ready,
+                log_dir=log_dir)
+
+
+@app.command("estop")
+def estop_cmd(
+    http: Annotated[str, typer.Option(help="Dashboard HOST:PORT of the running emulator.")] = "127.0.0.1:8050",
+    token: Annotated[str | None, typer.Option(help="The dashboard's token, if it has one.")] = None,
+    timeout: Annotated[float, typer.Option(help="Deadline for the loop to report the trip \\[s].")] = 5.0,
+) -> None:
+    """Emergency stop of a running `windcontrol emulate` (torque reference 0, latched trip) through its dashboard."""
+    from windcontrol.emulator.session import send_estop
+
+    sample = send_estop(http, token, timeout)
+    console.print(f"e-stop latched: {sample.get('trip_message') or sample.get('trip_cause')}", markup=False,
+                  highlight=False)
+
+
+@app.command("tune-compensation")
+def tune_compensation_cmd(
+    turbine: Annotated[str, typer.Option(help="Shipped turbine name or turbine file.")] = "small300w",
+    rig: Annotated[str, typer.Option(help="'virtual' or a port file (JSON: drive, current_meter, "
+                                          "voltage_meter).")] = "virtual",
+    wind: Annotated[float, typer.Option(help="Wind speed of the experiment \\[m/s].")] = 9.0,
+    load: Annotated[float, typer.Option(help="Load per phase \\[ohm] (virtual rig: set before each trial).")] = 2.0,
+    rule: Annotated[str, typer.Option(help="tyreus-luyben or ziegler-nichols.")] = "tyreus-luyben",
+    kp_start: Annotated[float, typer.Option(help="First proportional gain \\[-].")] = 0.5,
+    kp_factor: Annotated[float, typer.Option(help="Ramp factor between trials \\[-].")] = 1.4,
+    kp_max: Annotated[float, typer.Option(help="Largest gain tried \\[-].")] = 40.0,
+    inertia: Annotated[bool, typer.Option(help="Inertia emulation during the experiment.")] = True,
+    seed: Annotated[int, typer.Option(help="Seed of the virtual rig.")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
+) -> None:
+    """Tune the emulator's compensation PI on the rig: Kp ramp until the torque error oscillates, then Ki.
+
+    One line per trial, then the gains; the result goes into `windcontrol emulate` as the loop's kp/ki.
+    JSON (SI): kp \\[-], ki \\[1/s], ku \\[-], tu \\[s], rule, trials, verification.
+    """
+    import tempfile
+
+    from windcontrol.emulator.rig import RigControl
+    from windcontrol.emulator.session import read_port_file, start_virtual_rig, stop_process
+    from windcontrol.emulator.tuning import TuningSettings, tune_compensation
+
+    settings = TuningSettings(wind=wind, load=load, rule=rule, kp_start=kp_start, kp_factor=kp_factor,
+                              kp_max=kp_max, inertia_emulation=inertia)
+    say = (lambda text: None) if as_json else \
+        (lambda text: console.print(text, markup=False, highlight=False, soft_wrap=True))
+    with tempfile.TemporaryDirectory(prefix="windcontrol-tune-") as tmp:
+        proc = ctl = None
+        try:
+            if rig == "virtual":
+                proc, ports = start_virtual_rig(Path(tmp) / "ports.json", seed=seed, load=load)
+                ctl = RigControl(ports["control"])
+            else:
+                ports = read_port_file(rig)
+            result = tune_compensation(turbine, ports, settings, rig_control=ctl, progress=say)
+        finally:
+            if ctl is not None:
+                ctl.close()
+            if proc is not None:
+                stop_process(proc)
+    if as_json:
+        _print_json(result.summary())
+        return
+    console.print(f"Kp = {result.kp:.4g}, Ki = {result.ki:.4g} 1/s (Ku = {result.ku:.4g}, "
+                  f"Tu = {result.tu * 1e3:.1f} ms, {result.rule})", markup=False, highlight=False)
 
 
 def _parse_winds(spec: str) -> list[float]:

@@ -1,4 +1,5 @@
-"""`windcontrol emulate` / `rig` refuse bad input before starting anything: one line on stderr, exit 2."""
+"""`windcontrol emulate` / `rig` / `estop` / `tune-compensation` refuse bad input before starting anything: one
+line on stderr, exit 2."""
 
 import subprocess
 import sys
@@ -11,6 +12,12 @@ import pytest
     (["emulate", "--turbine", "nosuch", "--rig", "virtual"], "turbine: expected a shipped name among"),
     (["emulate", "--rate", "5000"], "--rate: expected 1–1000 Hz, found 5000"),
     (["emulate", "--http", "0.0.0.0:8050", "--rig", "virtual"], "expected --token as well, found none"),
+    (["estop", "--http", "localhost"], "--http: expected HOST:PORT (e.g. 127.0.0.1:8050), found 'localhost'"),
+    (["estop", "--http", "127.0.0.1:8050", "--timeout", "-1"], "--timeout: expected a positive number of seconds"),
+    # checked before the rig or the loop process starts (it used to fail inside the loop process only)
+    (["emulate", "--kp", "-1", "--http", "127.0.0.1:0"], "compensation.kp: expected a finite number ≥ 0, found -1.0"),
+    (["tune-compensation", "--kp-factor", "0.9"], "kp_factor: expected 1.05–4, found 0.9"),
+    (["tune-compensation", "--rule", "cohen-coon"], "rule: expected one of"),
 ])
 def test_emulate_bad_input_one_line_exit_2(args, expected):
     r = subprocess.run([sys.executable, "-m", "windcontrol.cli", *args], capture_output=True, text=True, timeout=120)
@@ -42,3 +49,28 @@ def test_turbine_whose_cq_table_ends_before_runaway_is_refused(tmp_path):
                                           r"ratios up to the runaway point .* extend the table beyond λ = 4"):
         CqCurve(short)
     assert CqCurve(base).tsr_runaway > 6.0  # the shipped analytic curve does reach runaway
+
+
+def test_tune_compensation_cli_on_the_virtual_rig():
+    """The CLI wiring of the tuning assistant end to end (virtual rig process, real ptys), sized small: a coarse
+    Kp ramp (2, 5, 12.5, 31.25) that brackets the rig's ultimate gain (the limit cycle sets in between Kp ≈ 5 and
+    10 depending on the run, see tests/emulator/test_tuning.py; Kp = 4 was seen oscillating once). The gains
+    must follow the Tyreus–Luyben rule from the reported Ku and Tu
+    (Kp = Ku/3.2, Ti = 2.2 Tu), Ku must be the geometric middle of the last two trials, and the verification run
+    must hold the steady torque error small (|mean| < 0.1 N m, as in test_tuning)."""
+    import json
+    import math
+
+    r = subprocess.run([sys.executable, "-m", "windcontrol.cli", "tune-compensation", "--kp-start", "2",
+                        "--kp-factor", "2.5", "--kp-max", "40", "--seed", "3", "--json"],
+                       capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr[-2000:]
+    out = json.loads(r.stdout)
+    kps = [t["kp"] for t in out["trials"]]
+    assert len(kps) >= 2 and kps == pytest.approx([2.0, 5.0, 12.5, 31.25][:len(kps)])
+    assert out["trials"][-1]["oscillating"] and not any(t["oscillating"] for t in out["trials"][:-1])
+    assert out["ku"] == pytest.approx(math.sqrt(kps[-2] * kps[-1]), rel=1e-12)
+    assert out["kp"] == pytest.approx(out["ku"] / 3.2, rel=1e-12)
+    assert out["ki"] == pytest.approx(out["kp"] / (2.2 * out["tu"]), rel=1e-12)
+    assert 0.02 < out["tu"] < 0.25
+    assert abs(out["verification"]["error_mean"]) < 0.1

@@ -1,11 +1,13 @@
-"""The emulator validation study at reduced size (``quick``: two loads, four load steps; ≈ 25 s of real time
-against a virtual rig process)."""
+"""The emulator validation study at reduced size (``quick``: two loads, five load steps, two 6 s turbulent-wind
+runs; ≈ 30 s of real time against a virtual rig process)."""
 
 from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
+import scipy.integrate
 
 from windcontrol.emulator.reference import steady_state
 from windcontrol.errors import ConfigError
@@ -45,9 +47,11 @@ def test_load_steps_track_the_model_only_with_compensation(study):
     step, end speed within 1 %); without, the friction leaves it well off (RMS > 10 % of the step, end speed
     lower than the model's)."""
     res, _, _ = study
-    assert len(res.steps) == 4
+    assert len(res.steps) == 5
     for r in res.steps:
         assert not r["tripped"], r["case"]
+        if not r["inertia_emulation"]:
+            continue
         if r["compensation"]:
             assert r["track_rms_pct_of_step"] < 5.0, r
             assert abs(r["end_error_pct"]) < 1.0, r
@@ -56,15 +60,84 @@ def test_load_steps_track_the_model_only_with_compensation(study):
             assert r["end_error_pct"] < -1.0, r
 
 
+def test_load_step_without_inertia_emulation_follows_the_rig_inertia(study):
+    """Without inertia emulation (compensation on) the rig answers the 3 → 1.5 Ω step with its own 0.864 kg m²:
+    its speed follows the J_rig transient (RMS < 5 % of the step, as the emulated cases follow J_t) and misses the
+    J_t one (RMS > 5 % and over 3 × the emulated case's; seen ≈ 11 % vs ≈ 1.3 %). The emulated case, conversely,
+    is off the J_rig transient (> 5 %, seen ≈ 8 %)."""
+    res, _, _ = study
+    off = next(r for r in res.steps if not r["inertia_emulation"])
+    on = next(r for r in res.steps if r["inertia_emulation"] and r["compensation"] and r["load_to"] == off["load_to"])
+    assert not off["tripped"]
+    assert off["track_rms_pct_of_step_rig"] < 5.0, off
+    assert off["track_rms_pct_of_step"] > 5.0 and off["track_rms_pct_of_step"] > 3.0 * on["track_rms_pct_of_step"]
+    assert on["track_rms_pct_of_step_rig"] > 5.0, on
+
+
+def test_turbulent_wind_tracked_with_inertia_emulation_only(study):
+    """Kaimal wind (class B at 9 m/s: σ ≈ 1.7 m/s) for 6 s: with inertia emulation the rig's speed follows the
+    simulated 1.81 kg m² turbine (correlation > 0.98, its speed spread within 0.8–1.25 × the simulation's; seen
+    0.999 and 0.99, RMS ≈ 10 % of the simulated speed's std), without it the rig's lighter shaft swings about
+    twice as far (spread > 1.3 ×; J_t/J_rig ≈ 2.1) and the RMS error is more than twice the emulated run's (seen
+    ≈ 15 ×). Without emulation the rig is closer to the J_rig simulation than to the J_t one."""
+    res, _, _ = study
+    on, off = res.turbulence
+    assert on["inertia_emulation"] and not off["inertia_emulation"]
+    assert not on["tripped"] and not off["tripped"]
+    assert on["wind_std"] == pytest.approx(off["wind_std"], rel=0.1) and on["wind_std"] > 0.8
+    assert on["rms_error"] < 0.5 * off["rms_error"]
+    assert on["correlation"] > 0.98
+    assert 0.8 < on["std_ratio"] < 1.25
+    assert off["std_ratio"] > 1.3
+    assert off["rms_error_rig_model"] < off["rms_error"]
+    tr = res.turbulence_traces[0]
+    assert tr["t"].size > 400 and np.ptp(tr["wind"]) > 2.0
+
+
+def test_simulated_turbine_against_scipy_and_the_jax_models():
+    """The study's reference turbine (RK4 on the loop's ticks, the float cq table and PMSG formulas) against
+    scipy's solve_ivp on the library's JAX models (aero.torque_aero, generator.pmsg_operating_point) for a wind
+    step 8 → 10 m/s at 1 s from an off-equilibrium start: within 0.2 % (the cq table's linear interpolation on a
+    0.005 λ grid)."""
+    import jax
+
+    from windcontrol.emulator.reference import circuit_of
+    from windcontrol.models.aero import torque_aero
+    from windcontrol.models.generator import pmsg_operating_point
+
+    tb = load_turbine("small300w")
+    t = np.arange(0.0, 16.0, 0.01)
+    u = np.where(t < 1.0, 8.0, 10.0)
+    sim = E.simulate_turbine(tb, t, u, 2.0, 40.0)
+    circ, J = circuit_of(tb), 1.81
+
+    net = jax.jit(lambda w, v: torque_aero(tb.cp_model, w, v, 0.0, tb.radius, tb.rho)
+                  - pmsg_operating_point(circ, w, 2.0).torque)
+
+    def f(_t, x, v):
+        return [float(net(float(x[0]), v)) / J]
+
+    a = scipy.integrate.solve_ivp(f, (0.0, 1.0), [40.0], args=(8.0,), rtol=1e-8, atol=1e-8, dense_output=True)
+    b = scipy.integrate.solve_ivp(f, (1.0, 16.0), a.y[:, -1], args=(10.0,), rtol=1e-8, atol=1e-8,
+                                  dense_output=True)
+    for tq in (0.5, 1.0, 2.0, 4.0, 8.0, 15.99):
+        ref = (a if tq <= 1.0 else b).sol(tq)[0]
+        k = int(round(tq / 0.01))
+        assert sim[k] == pytest.approx(ref, rel=2e-3), tq
+    assert sim[-1] - sim[100] > 5.0  # the step is resolved: the rotor has run up well past its 1 s speed
+
+
 def test_report_and_files_exist(study):
     res, out, stages = study
     assert res.report_path == out / "report.html"
     html = res.report_path.read_text()
     assert "Emulator vs model" in html and 'id="fig-steady_state"' in html and 'id="fig-load_steps"' in html
-    for name in ("steady_state.csv", "load_steps.csv", "steady_state.png", "load_steps.png"):
+    assert 'id="fig-turbulence"' in html and "Rig speed vs the simulated turbine" in html
+    for name in ("steady_state.csv", "load_steps.csv", "turbulence.csv", "steady_state.png", "load_steps.png",
+                 "turbulence.png"):
         assert (out / name).stat().st_size > 0
     data = json.loads((out / "results.json").read_text())
-    assert len(data["steady"]) == 2 and len(data["steps"]) == 4
+    assert len(data["steady"]) == 2 and len(data["steps"]) == 5 and len(data["turbulence"]) == 2
     assert stages[0] == "steady state 1 Ω" and stages[-1] == "report"
 
 
@@ -75,3 +148,7 @@ def test_bad_settings_are_refused(tmp_path):
         E.ValidationSettings(wind=30.0)
     with pytest.raises(ConfigError, match=r"settings: expected ValidationSettings, found dict"):
         E.run({}, tmp_path)
+    with pytest.raises(ConfigError, match=r"turbulence_time: expected 0 \(none\) or 3–120 s, found 1\.0"):
+        E.ValidationSettings(turbulence_time=1.0)
+    with pytest.raises(ConfigError, match=r"turbulence_load: expected a value of the load bank .* found 5\.0"):
+        E.ValidationSettings(turbulence_load=5.0)

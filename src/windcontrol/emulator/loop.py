@@ -8,7 +8,9 @@ transients) → stiction kick → limits → write the torque reference. Safety 
 
 The loop never blocks on its observers: telemetry leaves as UDP datagrams to 127.0.0.1 (dropped when nobody
 reads), commands arrive on the same non-blocking socket, and the log is a line-buffered CSV (a kill -9 loses at
-most the line being written).
+most the line being written) or chunked Parquet. Operator commands (:data:`COMMANDS`): wind, e-stop, reset,
+halt/start (torque reference 0 while the loop keeps running / resume), log_start/log_stop (a new chunked Parquet
+log in the session's log folder, written by a thread: the tick never waits on the disk) and stop (end the loop).
 """
 
 from __future__ import annotations
@@ -41,9 +43,12 @@ from windcontrol.errors import ConfigError, DeviceError, SafetyTrip
 from windcontrol.models.generator import PmsgCircuit
 
 __all__ = ["EmulatorConfig", "CqCurve", "Emulator", "LoopStats", "LoopProcessSpec", "run_emulator_process",
-           "build_emulator", "start_emulator_process", "LOG_SIGNALS"]
+           "build_emulator", "start_emulator_process", "LOG_SIGNALS", "COMMANDS"]
 
 log = logging.getLogger(__name__)
+
+#: commands the loop accepts on its socket
+COMMANDS: tuple[str, ...] = ("wind", "estop", "reset", "halt", "start", "log_start", "log_stop", "stop")
 
 #: columns of the CSV log, in order
 LOG_SIGNALS: tuple[str, ...] = ("t", "wind", "omega", "tsr", "cq", "cp", "torque_aero", "torque_req", "torque_cmd",
@@ -108,6 +113,11 @@ class EmulatorConfig:
         for name in ("telemetry_every", "meter_stale_limit"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ConfigError(f"{name}: expected an integer ≥ 1, found {getattr(self, name)!r}")
+        # the parts validate their own fields: fail here, at the boundary, not later inside the loop process
+        CompensationPI(self.kp, self.ki, self.pi_limit)
+        TorqueLimiter(self.torque_min, self.torque_max, self.slew)
+        StictionKick(self.kick_torque, self.kick_duration, self.standstill)
+        self.limits  # noqa: B018  (SafetyLimits checks overspeed, overtorque, comm_fail_limit)
 
     @property
     def timeout(self) -> float:
@@ -206,11 +216,13 @@ class Emulator:
     log_path : path of the log, optional: ``*.parquet`` → a folder of Parquet parts flushed once a second by a
         writer thread (a crash loses at most the last second); any other name → a line-buffered CSV (appended)
     telemetry : (host, port) to send datagrams to, optional
+    log_dir : folder of the operator's logs, optional: the 'log_start' command opens a new chunked Parquet log
+        ``run-YYYYmmdd-HHMMSS-NNN.parquet`` inside it and 'log_stop' closes it (the loop keeps running)
     """
 
     def __init__(self, turbine: object, drive: Drive, current_meter: Meter | None, voltage_meter: Meter | None,
                  config: EmulatorConfig, *, log_path: Path | None = None,
-                 telemetry: tuple[str, int] | None = None) -> None:
+                 telemetry: tuple[str, int] | None = None, log_dir: Path | None = None) -> None:
         self.turbine = turbine
         self.config = config
         self.drive, self.current_meter, self.voltage_meter = drive, current_meter, voltage_meter
@@ -235,6 +247,7 @@ class Emulator:
         self.meter_age = 10**9
         self.meter_errors = 0
         self.stop_requested = False
+        self.running = True  # False after 'halt': torque reference 0, the loop keeps reading and reporting
         self._t_last: float | None = None
         self._t0: float | None = None
         self.last: dict[str, float | str] = {}
@@ -257,6 +270,15 @@ class Emulator:
         self.telemetry = telemetry
         self.telemetry_dropped = 0
         self._seq = 0
+        self.log_dir = Path(log_dir) if log_dir is not None else None
+        if self.log_dir is not None:
+            import windcontrol.emulator.parquet_log  # noqa: F401  (pandas/pyarrow now, not inside a tick)
+        self._run_log = None
+        self._run_log_name: str | None = None
+        self._run_log_rows = 0
+        self._run_logs_closing: list = []
+        self._timing: dict[str, float] = {}
+        self._timing_every = max(1, int(round(0.5 / config.period)))
 
     @property
     def command_address(self) -> tuple[str, int]:
@@ -285,8 +307,57 @@ class Emulator:
         self.safety.reset(self.omega)
         self.pi.integral = 0.0
 
+    def halt(self) -> None:
+        """Operator stop: torque reference 0 from the next tick (through the limiter's state), PI cleared; the
+        loop keeps reading, logging and reporting. :meth:`start` resumes."""
+        self.running = False
+        self.pi.integral = 0.0
+        log.info("operator stop: torque reference 0")
+
+    def start(self) -> None:
+        """Resume after :meth:`halt` (refused while a trip is latched): PI cleared, stiction kick re-armed."""
+        if self.safety.tripped:
+            raise ConfigError(f"start: expected no latched trip (reset it first), found trip "
+                              f"{self.safety.trip.cause!r}")
+        if not self.running:
+            cfg = self.config
+            self.pi.integral = 0.0
+            self.kick = StictionKick(cfg.kick_torque, cfg.kick_duration, cfg.standstill)
+            self.running = True
+            log.info("operator start")
+
+    def start_logging(self) -> str:
+        """Open a new chunked Parquet log in :attr:`log_dir` (no-op if one is open); returns its folder name."""
+        if self._run_log is not None:
+            return self._run_log_name
+        if self.log_dir is None:
+            raise ConfigError("log_start: expected the loop to have a log folder (--log-dir), found none")
+        from windcontrol.emulator.parquet_log import ParquetLog
+
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        n = 0
+        while (self.log_dir / f"run-{stamp}-{n:03d}.parquet").exists():
+            n += 1
+        name = f"run-{stamp}-{n:03d}.parquet"
+        self._run_log = ParquetLog(self.log_dir / name, LOG_SIGNALS, text_columns=("trip_cause",))
+        self._run_log_name, self._run_log_rows = name, 0
+        log.info("logging to %s", self.log_dir / name)
+        return name
+
+    def stop_logging(self) -> None:
+        """Close the operator's log (its last part is written by the writer thread; the tick does not wait)."""
+        if self._run_log is not None:
+            self._run_log.close(wait=False)
+            self._run_logs_closing.append(self._run_log)
+            self._run_log = None
+
+    def logging_state(self) -> dict[str, object]:
+        """{'active': bool, 'name': folder name of the current/last log or None, 'rows': rows appended}."""
+        return {"active": self._run_log is not None, "name": self._run_log_name, "rows": self._run_log_rows}
+
     def handle_command(self, msg: dict) -> dict:
-        """Apply one command {'cmd': 'wind'|'estop'|'reset'|'stop', 'value': …}; returns the answer."""
+        """Apply one command {'cmd': 'wind'|'estop'|'reset'|'halt'|'start'|'log_start'|'log_stop'|'stop',
+        'value': …}; returns the answer ('stop' ends the loop; 'halt' only zeroes the torque)."""
         cmd = msg.get("cmd") if isinstance(msg, dict) else None
         try:
             if cmd == "wind":
@@ -295,13 +366,22 @@ class Emulator:
                 self.estop(str(msg.get("source", "dashboard")))
             elif cmd == "reset":
                 self.reset_trip()
+            elif cmd == "halt":
+                self.halt()
+            elif cmd == "start":
+                self.start()
+            elif cmd == "log_start":
+                self.start_logging()
+            elif cmd == "log_stop":
+                self.stop_logging()
             elif cmd == "stop":
                 self.stop_requested = True
             else:
-                raise ConfigError(f"command: expected cmd in ['wind', 'estop', 'reset', 'stop'], found {cmd!r}")
+                raise ConfigError(f"command: expected cmd in {list(COMMANDS)}, found {cmd!r}")
         except ConfigError as exc:
             return {"type": "error", "cmd": cmd, "message": str(exc)}
-        return {"type": "ack", "cmd": cmd, "wind": self.wind}
+        return {"type": "ack", "cmd": cmd, "wind": self.wind, "running": self.running,
+                "logging": self.logging_state()}
 
     def _poll_commands(self) -> None:
         for _ in range(8):
@@ -377,7 +457,8 @@ class Emulator:
         q_req = q_aero - (self.J_turbine - self.J_rig) * dwdt if cfg.inertia_emulation else q_aero
         q_gen = generator_torque_measured(self.circuit, self.voltage, self.current, omega) if meters_fresh else 0.0
         measured = q_gen + (self.J_rig * dwdt if cfg.accel_in_measured else 0.0)
-        pi = self.pi.update(q_req - measured, dt, frozen=not meters_fresh or self.safety.tripped) \
+        hold = self.safety.tripped or not self.running
+        pi = self.pi.update(q_req - measured, dt, frozen=not meters_fresh or hold) \
             if cfg.compensation else 0.0
         kick = self.kick.update(omega, wind, self.cut_in, t)
         q_cmd = self.limiter.update(q_req + pi + kick, dt)
@@ -385,7 +466,7 @@ class Emulator:
             self.safety.check(omega, q_gen, t)
         except SafetyTrip:
             pass
-        if self.safety.tripped:
+        if self.safety.tripped or not self.running:  # latched trip or operator stop: reference 0
             q_cmd = self.limiter.last = 0.0
         try:
             self.drive.write_torque(q_cmd)
@@ -408,6 +489,9 @@ class Emulator:
     def _record(self, sample: dict) -> None:
         if self._plog is not None:
             self._plog.append(sample)
+        if self._run_log is not None:
+            self._run_log.append(sample)
+            self._run_log_rows += 1
         if self._log is not None:
             self._log.writerow([f"{sample[k]:.6g}" if isinstance(sample[k], float) else sample[k]
                                 for k in LOG_SIGNALS])
@@ -415,8 +499,20 @@ class Emulator:
         if self.telemetry is not None and self._seq % self.config.telemetry_every == 0:
             msg = dict(sample, type="sample", seq=self._seq, pid=os.getpid(), ticks=self.stats.ticks,
                        overruns=self.stats.overruns, trip_message=self.safety.trip.message if self.safety.trip
-                       else "", comm_errors=self.comm_errors(), meter_errors=self.meter_errors)
+                       else "", comm_errors=self.comm_errors(), meter_errors=self.meter_errors,
+                       running=self.running, logging=self.logging_state(), timing=self._update_timing())
             self._send(msg, self.telemetry)
+
+    def _update_timing(self) -> dict[str, float]:
+        """Loop rate [Hz] and period jitter [s] over the last ≤ 1000 ticks, recomputed every ~0.5 s."""
+        st = self.stats
+        if len(st.starts) > 2 and (not self._timing or st.ticks % self._timing_every == 0):
+            starts = np.asarray(st.starts[-1000:])
+            per = np.diff(starts)
+            err = np.abs(per - self.config.period)
+            self._timing = {"rate": float(1.0 / per.mean()), "jitter_p99": float(np.percentile(err, 99)),
+                            "jitter_max": float(err.max()), "window": float(starts[-1] - starts[0])}
+        return self._timing
 
     def comm_errors(self) -> dict[str, int]:
         """Error counters of the devices."""
@@ -476,6 +572,10 @@ class Emulator:
         if self._plog is not None:
             self._plog.close()
             self._plog = None
+        self.stop_logging()
+        for plog in self._run_logs_closing:
+            plog.join()
+        self._run_logs_closing = []
         self._sock.close()
 
 
@@ -495,6 +595,7 @@ class LoopProcessSpec:
     telemetry: tuple[str, int] | None = None
     duration: float | None = None
     nm_per_percent: float = 0.4
+    log_dir: str | None = None
 
     def with_config(self, **changes: object) -> LoopProcessSpec:
         """A copy with some config fields changed (validated)."""
@@ -516,7 +617,7 @@ def build_emulator(spec: LoopProcessSpec) -> Emulator:
     cur = TektronixTPS2024(spec.ports["current_meter"], timeout=cfg.timeout, retries=cfg.retries)
     volt = GwInstekGDS820C(spec.ports["voltage_meter"], timeout=cfg.timeout, retries=cfg.retries)
     return Emulator(turbine, drive, cur, volt, cfg, log_path=Path(spec.log_path) if spec.log_path else None,
-                    telemetry=spec.telemetry)
+                    telemetry=spec.telemetry, log_dir=Path(spec.log_dir) if spec.log_dir else None)
 
 
 def run_emulator_process(spec: LoopProcessSpec) -> None:

@@ -9,6 +9,7 @@ the last flush. The loop never waits on the disk.
 
 from __future__ import annotations
 
+import io
 import logging
 import os
 import queue
@@ -20,7 +21,7 @@ import pandas as pd
 
 from windcontrol.errors import ConfigError
 
-__all__ = ["ParquetLog", "read_parquet_log"]
+__all__ = ["ParquetLog", "read_parquet_log", "export_log"]
 
 log = logging.getLogger(__name__)
 
@@ -92,11 +93,17 @@ class ParquetLog:
             except (OSError, ValueError, TypeError) as exc:  # the loop must not die for its log; say so loudly
                 log.error("parquet log: could not write %s: %s", final, exc)
 
-    def close(self) -> None:
-        """Flush what is buffered and wait for the writer to finish."""
+    def close(self, wait: bool = True) -> None:
+        """Flush what is buffered and end the writer; ``wait=False`` returns at once (call :meth:`join` later —
+        the real-time loop closes a log this way so that a tick never waits on the disk)."""
         self._hand_over()
         self._queue.put(None)
-        self._thread.join(10.0)
+        if wait:
+            self.join()
+
+    def join(self, timeout: float = 10.0) -> None:
+        """Wait up to ``timeout`` [s] for the writer thread to finish the parts handed to it."""
+        self._thread.join(timeout)
 
 
 def read_parquet_log(folder: str | Path) -> pd.DataFrame:
@@ -105,3 +112,16 @@ def read_parquet_log(folder: str | Path) -> pd.DataFrame:
     if not parts:
         raise ConfigError(f"log: expected part-*.parquet files in {folder}, found none")
     return pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+
+
+def export_log(folder: str | Path, fmt: str = "csv") -> bytes:
+    """The complete parts of a log folder as one file's bytes: ``fmt`` 'csv' (header + rows, SI units) or
+    'parquet' (one table). A log still being written gives what was flushed so far."""
+    if fmt not in ("csv", "parquet"):
+        raise ConfigError(f"format: expected 'csv' or 'parquet', found {fmt!r}")
+    df = read_parquet_log(folder)
+    if fmt == "csv":
+        return df.to_csv(index=False).encode()
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    return buf.getvalue()

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from windcontrol.errors import ConfigError, DeviceError
 
-__all__ = ["read_port_file", "start_virtual_rig", "stop_process", "parse_http", "run_emulate"]
+__all__ = ["read_port_file", "start_virtual_rig", "stop_process", "parse_http", "run_emulate", "send_estop"]
 
 log = logging.getLogger(__name__)
 
@@ -98,7 +98,7 @@ def parse_http(text: str) -> tuple[str, int]:
 
 
 def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: Path | None = None,
-                token: str | None = None, seed: int = 0, on_ready=None) -> None:
+                token: str | None = None, seed: int = 0, on_ready=None, log_dir: Path | None = None) -> None:
     """Run rig (if virtual) + loop + dashboard until SIGINT/SIGTERM; everything is stopped on the way out.
 
     Parameters
@@ -106,17 +106,26 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
     turbine : shipped name or path of the turbine file;  rig : 'virtual' or a port file
     http : HOST:PORT of the dashboard (a host other than 127.0.0.1 needs ``token``)
     config : EmulatorConfig;  log_path : CSV log;  seed : seed of the virtual rig
-    on_ready : called with {'url', 'ports', 'loop_pid'} once everything runs
+    on_ready : called with {'url', 'ports', 'loop_pid', 'log_dir'} once everything runs
+    log_dir : folder of the logs started from the page (default ``./emulator-logs``, created on first use)
+
+    SIGINT/SIGTERM run the clean shutdown: the loop is told to stop (it writes torque reference 0 and closes its
+    logs), then the rig is stopped.
     """
     import uvicorn
 
-    from windcontrol.emulator.dashboard import create_app
+    from windcontrol.emulator.dashboard import RigLoad, create_app
     from windcontrol.emulator.loop import CqCurve, LoopProcessSpec, start_emulator_process
+    from windcontrol.emulator.reference import steady_state
+    from windcontrol.emulator.rig import LOAD_BANK
     from windcontrol.models.turbine import load_turbine
 
     host, port = parse_http(http)
     if host not in ("127.0.0.1", "localhost") and not token:
         raise ConfigError(f"--http: binding to {host!r} exposes the rig; expected --token as well, found none")
+    log_dir = Path(log_dir) if log_dir is not None else Path.cwd() / "emulator-logs"
+    if log_dir.exists() and not log_dir.is_dir():
+        raise ConfigError(f"--log-dir: expected a folder, found the file {log_dir}")
     tb = load_turbine(turbine)
     curve = CqCurve(tb, config.pitch)
     wind_max = config.wind_max if config.wind_max is not None else float(tb.spec.operation.wind_cut_out)
@@ -131,21 +140,28 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("127.0.0.1", 0))
         spec = LoopProcessSpec(str(turbine), ports, config, str(log_path) if log_path else None,
-                               sock.getsockname())
+                               sock.getsockname(), log_dir=str(log_dir))
         loop_proc = start_emulator_process(spec)
-        app = create_app(sock, curve.curve(), wind_max, token=token, loop_pid=loop_proc.pid)
+        rig_load = None
         if rig == "virtual":
-            threading.Thread(target=_spin_up, args=(app.state.hub, ports["control"], tb, config.wind),
+            rig_load = RigLoad(ports["control"], LOAD_BANK,
+                               spin_speed=lambda w, load: steady_state(tb, w, load)["omega"])
+        app = create_app(sock, curve.curve(), wind_max, token=token, loop_pid=loop_proc.pid, rig_load=rig_load,
+                         log_dir=log_dir)
+        if rig_load is not None:
+            threading.Thread(target=_spin_up, args=(app.state.hub, rig_load, config.wind),
                              daemon=True, name="virtual-rig-spin-up").start()
         server = uvicorn.Server(uvicorn.Config(app, host=host, port=port, log_level="warning", lifespan="on"))
         if on_ready is not None:
-            on_ready({"url": f"http://{host}:{port}/", "ports": ports, "loop_pid": loop_proc.pid})
+            on_ready({"url": f"http://{host}:{port}/", "ports": ports, "loop_pid": loop_proc.pid,
+                      "log_dir": str(log_dir)})
         # uvicorn re-raises SIGTERM/SIGINT after its own shutdown; make that an exception so the finally below
         # stops the loop and the rig instead of the process dying with its children orphaned
         def _exit(signum: int, frame: object) -> None:
             raise SystemExit(128 + signum)
 
         signal.signal(signal.SIGTERM, _exit)
+        signal.signal(signal.SIGINT, _exit)
         server.run()
     finally:
         if loop_proc is not None:
@@ -157,26 +173,19 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
         os.rmdir(tmp)
 
 
-def _spin_up(hub: object, control_port: str, turbine: object, wind: float, timeout: float = 60.0) -> None:
+def _spin_up(hub: object, rig_load: object, wind: float, timeout: float = 60.0) -> None:
     """Once the loop runs, spin the virtual rig up to the turbine's steady state at ``wind`` [m/s].
 
     The turbine model has almost no starting torque (cq → 0 at λ → 0); a real rig is spun up by the kick or by
-    hand. This only touches the virtual rig's control port.
+    hand. This only touches the virtual rig's control port (through ``rig_load``, a dashboard RigLoad).
     """
-    from windcontrol.emulator.reference import steady_state
-    from windcontrol.emulator.rig import RigControl
-
     end = time.monotonic() + timeout
     while hub.latest is None:
         if time.monotonic() > end:
             return
         time.sleep(0.05)
     try:
-        ctl = RigControl(control_port)
-        try:
-            ctl.set("omega", round(steady_state(turbine, wind, ctl.state()["load"])["omega"], 3))
-        finally:
-            ctl.close()
+        rig_load.spin(wind)
     except (ConfigError, DeviceError) as exc:
         log.warning("virtual rig spin-up skipped: %s", exc)
 
@@ -186,3 +195,62 @@ def finite(value: float, name: str) -> float:
     if not math.isfinite(value):
         raise ConfigError(f"{name}: expected a finite number, found {value!r}")
     return value
+
+
+def _http_json(url: str, body: dict | None, timeout: float) -> dict:
+    """GET (body None) or POST JSON to a dashboard URL; its errors as ConfigError/DeviceError naming the field."""
+    import urllib.error
+    import urllib.request
+
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"},
+                                 method="GET" if body is None else "POST")
+    try:
+        with urllib.request.urlopen(req, timeout=timeout) as r:
+            return json.loads(r.read())
+    except urllib.error.HTTPError as exc:
+        try:
+            detail = json.loads(exc.read()).get("detail", "")
+        except ValueError:
+            detail = ""
+        if exc.code == 403:
+            raise ConfigError("--token: expected the dashboard's token, found it refused (HTTP 403)") from None
+        raise DeviceError(f"dashboard: expected the command to be accepted, found HTTP {exc.code}: {detail}") \
+            from None
+    except (urllib.error.URLError, OSError) as exc:
+        reason = getattr(exc, "reason", exc)
+        host = url.split("/")[2]
+        raise ConfigError(f"--http: expected a running dashboard at {host}, found none ({reason})") from None
+    except ValueError as exc:
+        raise DeviceError(f"dashboard: expected a JSON answer, found invalid JSON ({exc})") from None
+
+
+def send_estop(http: str, token: str | None = None, timeout: float = 5.0) -> dict:
+    """E-stop a running emulator through its dashboard and wait until the loop reports the latched trip.
+
+    Parameters
+    ----------
+    http : HOST:PORT of the dashboard;  token : its token, if it has one
+    timeout : deadline for the loop to report the trip [s]
+
+    Returns the loop's sample that shows the trip ('trip_cause' 'e-stop', 'trip_message' naming the CLI).
+    """
+    import urllib.parse
+
+    host, port = parse_http(http)
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise ConfigError(f"--timeout: expected a positive number of seconds, found {timeout!r}")
+    q = "" if token is None else "?token=" + urllib.parse.quote(token)
+    base = f"http://{host}:{port}/api/"
+    _http_json(base + "command" + q, {"cmd": "estop", "source": "cli"}, timeout=min(timeout, 5.0))
+    end = time.monotonic() + timeout
+    sample: dict = {}
+    while True:
+        st = _http_json(base + "status" + q, None, timeout=min(timeout, 5.0))
+        sample = st.get("sample") or {}
+        if st.get("alive") and sample.get("tripped") and sample.get("trip_cause") == "e-stop":
+            return sample
+        if time.monotonic() > end:
+            raise DeviceError(f"estop: expected the loop to report a latched e-stop within {timeout:g} s, found "
+                              f"alive={st.get('alive')}, trip {sample.get('trip_cause')!r}")
+        time.sleep(0.05)

@@ -8,13 +8,21 @@ Stages (each reports through ``progress``):
    (speed from the drive, RMS voltage and current from the meters) give power, voltage, current, electrical
    frequency, TSR, rpm and generator torque, each beside :func:`windcontrol.emulator.reference.steady_state`.
 2. **load steps** — a step of the load resistance (increase and decrease of the electrical load) with
-   compensation on and off (inertia emulation on): the measured speed beside the model's transient
-   J_t dω/dt = Q_aero(ω) − Q_gen(ω, R) integrated from the old equilibrium.
-3. **report** — ``report.html`` with tables and figures, ``steady_state.csv``, ``load_steps.csv`` and
-   ``results.json``.
+   compensation on and off (inertia emulation on), and with inertia emulation off (compensation on): the measured
+   speed beside the model's transient J_t dω/dt = Q_aero(ω) − Q_gen(ω, R) integrated from the old equilibrium
+   (and beside the same transient with the rig's own inertia J_rig, which an emulator without inertia emulation
+   follows instead).
+3. **turbulent wind** — a seeded Kaimal series (IEC class B normal turbulence at ``turbulence_mean``, the
+   turbine's hub height) fed to the loop tick by tick through its ``on_tick`` hook (``set_wind``), once with
+   inertia emulation on and once off (compensation on): the rig's speed beside the simulated turbine's,
+   J_t dω/dt = Q_aero(ω, U) − Q_gen(ω, R) integrated (scipy) with the wind the loop actually used (held between
+   ticks), from the same start; RMS speed error, RMS error in percent of the simulated speed's standard
+   deviation, and the correlation of the two speed traces.
+4. **report** — ``report.html`` with tables and figures, ``steady_state.csv``, ``load_steps.csv``,
+   ``turbulence.csv`` and ``results.json``.
 
 The virtual rig runs as its own process (``windcontrol rig --virtual``, seeded); the loop runs in this process
-at its real-time rate, so the study lasts as long as its runs (≈ 50 s by default, ≈ 25 s for ``quick``).
+at its real-time rate, so the study lasts as long as its runs (≈ 105 s by default, ≈ 30 s for ``quick``).
 """
 
 from __future__ import annotations
@@ -34,7 +42,7 @@ import scipy.integrate
 from windcontrol.errors import ConfigError
 
 __all__ = ["ValidationSettings", "ValidationResult", "StepCase", "run", "steady_point", "load_step",
-           "model_step_response"]
+           "model_step_response", "turbulence_wind", "simulate_turbine", "turbulent_run", "tracking_metrics"]
 
 log = logging.getLogger(__name__)
 
@@ -43,22 +51,24 @@ _DEFAULT_LOADS = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0)
 
 @dataclass(frozen=True)
 class StepCase:
-    """One load step: resistance ``load_from`` → ``load_to`` [Ω] with compensation on or off."""
+    """One load step: resistance ``load_from`` → ``load_to`` [Ω] with compensation and inertia emulation on or off."""
 
     load_from: float
     load_to: float
     compensation: bool
+    inertia: bool = True
 
     @property
     def name(self) -> str:
         kind = "load increase" if self.load_to < self.load_from else "load decrease"
         comp = "compensation on" if self.compensation else "compensation off"
-        return f"{kind} {self.load_from:g}→{self.load_to:g} Ω, {comp}"
+        inertia = "" if self.inertia else ", inertia emulation off"
+        return f"{kind} {self.load_from:g}→{self.load_to:g} Ω, {comp}{inertia}"
 
 
 def _default_steps() -> tuple[StepCase, ...]:
     return (StepCase(3.0, 1.5, True), StepCase(3.0, 1.5, False), StepCase(1.5, 3.0, True),
-            StepCase(1.5, 3.0, False))
+            StepCase(1.5, 3.0, False), StepCase(3.0, 1.5, True, False), StepCase(1.5, 3.0, True, False))
 
 
 @dataclass(frozen=True)
@@ -75,7 +85,14 @@ class ValidationSettings:
     steps : tuple of StepCase  the load steps
     step_at, step_after : float  time of the step after the start, and run time after it [s]
     period : float  loop period [s]
-    seed : int  seed of the virtual rig (meter noise, friction drift)
+    seed : int  seed of the virtual rig (meter noise, friction drift) and of the turbulence (``seed + 1000``)
+    turbulence_time : float  length of each turbulent-wind run [s] (0: none)
+    turbulence_mean : float  mean wind of the turbulent runs [m/s]
+    turbulence_load : float  rig load during the turbulent runs [Ω]
+    io_timeout : float or None  reply deadline of one device exchange [s] (None: the loop's default, 0.4 period);
+        one period (10 ms) by default because the virtual rig shares the host's cores with the study, and a rig
+        process not scheduled for 4 ms would otherwise trip the communication watchdog (the tick overruns
+        instead); a run that trips on communication all the same is repeated once
     """
 
     turbine: str = "small300w"
@@ -88,6 +105,10 @@ class ValidationSettings:
     step_after: float = 3.0
     period: float = 0.01
     seed: int = 7
+    turbulence_time: float = 30.0
+    turbulence_mean: float = 9.0
+    turbulence_load: float = 2.0
+    io_timeout: float | None = 0.01
 
     def __post_init__(self) -> None:
         from windcontrol.emulator.rig import LOAD_BANK
@@ -105,16 +126,29 @@ class ValidationSettings:
                 raise ConfigError(f"{name}: expected 0–60 s, found {v!r}")
         if not 0.001 <= self.period <= 0.1:
             raise ConfigError(f"period: expected 0.001–0.1 s, found {self.period!r}")
+        if not (math.isfinite(self.turbulence_time) and (self.turbulence_time == 0 or 3 <= self.turbulence_time
+                                                          <= 120)):
+            raise ConfigError(f"turbulence_time: expected 0 (none) or 3–120 s, found {self.turbulence_time!r}")
+        if not (math.isfinite(self.turbulence_mean) and 5.0 <= self.turbulence_mean <= 14.0):
+            raise ConfigError(f"turbulence_mean: expected 5–14 m/s, found {self.turbulence_mean!r}")
+        if self.turbulence_load not in LOAD_BANK:
+            raise ConfigError(f"turbulence_load: expected a value of the load bank {list(LOAD_BANK)} Ω, found "
+                              f"{self.turbulence_load!r}")
 
     @classmethod
     def quick(cls, seed: int = 7) -> ValidationSettings:
-        """Reduced size (≈ 15 s of loop time): the two ends of the load bank, the same steps, shorter runs."""
-        return cls(loads=(1.0, 12.0), settle=1.0, average=0.8, step_at=0.5, step_after=2.0, seed=seed)
+        """Reduced size (≈ 30 s of loop time): the two ends of the load bank, the compensation steps and one step
+        without inertia emulation, shorter runs, 6 s of turbulent wind per case."""
+        steps = (StepCase(3.0, 1.5, True), StepCase(3.0, 1.5, False), StepCase(1.5, 3.0, True),
+                 StepCase(1.5, 3.0, False), StepCase(3.0, 1.5, True, False))
+        return cls(loads=(1.0, 12.0), settle=1.0, average=0.8, steps=steps, step_at=0.5, step_after=2.0, seed=seed,
+                   turbulence_time=6.0)
 
     @property
     def duration(self) -> float:
         """Loop time of all the runs [s]."""
-        return len(self.loads) * (self.settle + self.average) + len(self.steps) * (self.step_at + self.step_after)
+        return len(self.loads) * (self.settle + self.average) + len(self.steps) * (self.step_at + self.step_after) \
+            + 2 * self.turbulence_time
 
 
 @dataclass
@@ -125,6 +159,8 @@ class ValidationResult:
     steady: list[dict[str, Any]] = field(default_factory=list)
     steps: list[dict[str, Any]] = field(default_factory=list)
     traces: list[dict[str, np.ndarray]] = field(default_factory=list)
+    turbulence: list[dict[str, Any]] = field(default_factory=list)
+    turbulence_traces: list[dict[str, np.ndarray]] = field(default_factory=list)
     report_path: Path | None = None
 
 
@@ -154,8 +190,24 @@ class _Bench:
             self._stop(self.proc)
 
     def run(self, load: float, seconds: float, omega0: float, config: Any,
-            on_tick: Callable[[Any, dict], None] | None = None) -> list[dict]:
-        """One loop run of ``seconds`` [s] from rig speed ``omega0`` [rad/s] into ``load`` [Ω]; the samples."""
+            on_tick: Callable[[Any, dict], None] | None = None, *,
+            make_on_tick: Callable[[], Callable[[Any, dict], None]] | None = None, retries: int = 1) -> list[dict]:
+        """One loop run of ``seconds`` [s] from rig speed ``omega0`` [rad/s] into ``load`` [Ω]; the samples.
+
+        A run that trips on communication (the rig process starved of CPU on a loaded host) is repeated up to
+        ``retries`` times, with a fresh callback from ``make_on_tick`` when given (stateful scripts), and logged;
+        the last attempt's samples are returned either way (rows carry ``tripped``).
+        """
+        for attempt in range(retries + 1):
+            out = self._run_once(load, seconds, omega0, config, make_on_tick() if make_on_tick else on_tick)
+            cause = next((x["trip_cause"] for x in out if x["tripped"]), "")
+            if cause != "communication":
+                break
+            log.warning("emulator study: run tripped on communication (attempt %d of %d)", attempt + 1, retries + 1)
+        return out
+
+    def _run_once(self, load: float, seconds: float, omega0: float, config: Any,
+                  on_tick: Callable[[Any, dict], None] | None) -> list[dict]:
         from windcontrol.emulator.loop import LoopProcessSpec, build_emulator
 
         self.ctl.reset()
@@ -179,6 +231,30 @@ class _Bench:
         return out
 
 
+def _warm_up(s: ValidationSettings, turbine: Any) -> None:
+    """The model answers every run needs (equilibria, the cq table's compilation), computed in advance."""
+    from windcontrol.emulator.loop import CqCurve
+
+    CqCurve(turbine)
+    for load in sorted({*s.loads, *(x for c in s.steps for x in (c.load_from, c.load_to))}):
+        _steady(turbine, s.wind, load)
+
+
+def _started_bench(s: ValidationSettings, turbine: Any, folder: Path) -> _Bench:
+    """Start the virtual rig (a process: its start-up is mostly imports) while this process warms up the models."""
+    import concurrent.futures
+
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        fut = pool.submit(_Bench, s.turbine, s.seed, folder)
+        try:
+            _warm_up(s, turbine)
+        except BaseException:
+            bench = fut.result()
+            bench.__exit__(None, None, None)
+            raise
+        return fut.result()
+
+
 def steady_point(samples: Sequence[dict], t_from: float, pole_pairs: int) -> dict[str, float]:
     """Means of the measured signals from ``t_from`` [s] on: omega [rad/s], rpm, tsr [-], power [W],
     voltage_ll [V], current [A], frequency (electrical) [Hz], torque (generator, from V/I) [N m], and the
@@ -194,18 +270,33 @@ def steady_point(samples: Sequence[dict], t_from: float, pole_pairs: int) -> dic
             "torque": mean("torque_gen"), "omega_rsd": float(om.std() / w) if w > 0 else 0.0}
 
 
+def _steady(turbine: Any, wind: float, load: float) -> dict[str, float]:
+    """:func:`windcontrol.emulator.reference.steady_state`, remembered per (turbine, wind, load): each costs
+    ~0.3 s of JAX evaluations and the study asks for the same points many times."""
+    from windcontrol.emulator.reference import steady_state
+
+    key = (id(turbine), float(wind), float(load))
+    if key not in _STEADY_CACHE:
+        _STEADY_CACHE[key] = (turbine, steady_state(turbine, wind, load))  # keep the turbine: its id stays valid
+    return dict(_STEADY_CACHE[key][1])
+
+
+_STEADY_CACHE: dict[tuple[int, float, float], tuple[Any, dict[str, float]]] = {}
+
+
 def model_step_response(turbine: Any, wind: float, load_from: float, load_to: float,
-                        t: np.ndarray) -> np.ndarray:
-    """The model's rotor speed [rad/s] after a load step at t = 0: J_t dω/dt = Q_aero(ω) − Q_gen(ω, R_to) from
-    the equilibrium at ``load_from`` [Ω]; ``t`` [s] ≥ 0, increasing."""
+                        t: np.ndarray, inertia: float | None = None) -> np.ndarray:
+    """The model's rotor speed [rad/s] after a load step at t = 0: J dω/dt = Q_aero(ω) − Q_gen(ω, R_to) from
+    the equilibrium at ``load_from`` [Ω]; ``t`` [s] ≥ 0, increasing; J = ``inertia`` [kg m²] (default the
+    turbine's J_t)."""
     from windcontrol.emulator.compensation import pmsg_torque
     from windcontrol.emulator.loop import CqCurve
-    from windcontrol.emulator.reference import circuit_of, steady_state
+    from windcontrol.emulator.reference import circuit_of
 
     curve = CqCurve(turbine)
     circ = circuit_of(turbine)
-    J = float(turbine.spec.drivetrain.J_t)
-    w0 = steady_state(turbine, wind, load_from)["omega"]
+    J = float(turbine.spec.drivetrain.J_t) if inertia is None else float(inertia)
+    w0 = _steady(turbine, wind, load_from)["omega"]
 
     def f(_t: float, x: np.ndarray) -> list[float]:
         w = float(x[0])
@@ -222,38 +313,143 @@ def load_step(bench: _Bench, turbine: Any, case: StepCase, s: ValidationSettings
     The row has the model's equilibria before and after (``omega_before_model``, ``omega_settled_model``
     [rad/s]), the mean measured and model speed over the last 0.5 s (``omega_end``, ``omega_end_model``
     [rad/s]) and their difference ``end_error_pct`` [%], and the RMS difference of the traces after the step
-    in percent of the model's speed change (``track_rms_pct_of_step``).
+    in percent of the model's speed change (``track_rms_pct_of_step``), and the same against the transient with
+    the rig's inertia J_rig (``track_rms_pct_of_step_rig``: what the rig follows without inertia emulation).
     """
     from windcontrol.emulator.loop import EmulatorConfig
-    from windcontrol.emulator.reference import steady_state
 
-    before = steady_state(turbine, s.wind, case.load_from)
-    after = steady_state(turbine, s.wind, case.load_to)
+    before = _steady(turbine, s.wind, case.load_from)
+    after = _steady(turbine, s.wind, case.load_to)
     ev: dict[str, float] = {}
 
-    def step(e: Any, sample: dict) -> None:
-        if sample["t"] >= s.step_at and "t" not in ev:
-            bench.ctl.set("load", case.load_to)
-            ev["t"] = sample["t"]
+    def make_step() -> Callable[[Any, dict], None]:
+        ev.clear()
 
-    cfg = EmulatorConfig(period=s.period, wind=s.wind, compensation=case.compensation, inertia_emulation=True)
-    out = bench.run(case.load_from, s.step_at + s.step_after, before["omega"], cfg, on_tick=step)
+        def step(e: Any, sample: dict) -> None:
+            if sample["t"] >= s.step_at and "t" not in ev:
+                bench.ctl.set("load", case.load_to)
+                ev["t"] = sample["t"]
+
+        return step
+
+    cfg = EmulatorConfig(period=s.period, wind=s.wind, compensation=case.compensation,
+                         inertia_emulation=case.inertia, io_timeout=s.io_timeout)
+    out = bench.run(case.load_from, s.step_at + s.step_after, before["omega"], cfg, make_on_tick=make_step)
     t = np.array([x["t"] for x in out]) - ev.get("t", s.step_at)
     om = np.array([x["omega"] for x in out])
     m = t >= 0
     model = np.full_like(om, before["omega"])
-    model[m] = model_step_response(turbine, s.wind, case.load_from, case.load_to, t[m] - t[m][0]) \
-        if m.sum() > 1 else before["omega"]
+    model_rig = np.full_like(om, before["omega"])
+    if m.sum() > 1:
+        model[m] = model_step_response(turbine, s.wind, case.load_from, case.load_to, t[m] - t[m][0])
+        model_rig[m] = model_step_response(turbine, s.wind, case.load_from, case.load_to, t[m] - t[m][0],
+                                           inertia=float(turbine.spec.rig.J_rig))
     end = t >= t[-1] - 0.5
     final, final_model = float(np.mean(om[end])), float(np.mean(model[end]))
     dw = after["omega"] - before["omega"]
     row = {"case": case.name, "load_from": case.load_from, "load_to": case.load_to,
-           "compensation": case.compensation, "omega_before_model": before["omega"],
+           "compensation": case.compensation, "inertia_emulation": case.inertia,
+           "omega_before_model": before["omega"],
            "omega_settled_model": after["omega"], "omega_end": final, "omega_end_model": final_model,
            "end_error_pct": 100.0 * (final / final_model - 1.0),
            "track_rms_pct_of_step": 100.0 * float(np.sqrt(np.mean((om[m] - model[m]) ** 2))) / abs(dw),
+           "track_rms_pct_of_step_rig": 100.0 * float(np.sqrt(np.mean((om[m] - model_rig[m]) ** 2))) / abs(dw),
            "tripped": bool(any(x["tripped"] for x in out))}
-    return row, {"name": case.name, "t": t, "omega": om, "omega_model": model}
+    return row, {"name": case.name, "t": t, "omega": om, "omega_model": model, "omega_model_rig": model_rig}
+
+
+def turbulence_wind(turbine: Any, s: ValidationSettings) -> Any:
+    """The seeded turbulent wind of the study: :func:`windcontrol.models.wind.kaimal` at ``turbulence_mean``,
+    IEC class B normal turbulence, the turbine's hub height, on the loop period, ``turbulence_time`` [s] long,
+    seed ``s.seed + 1000``; kept within 1 m/s … the turbine's cut-out (a WindSeries) [m/s]."""
+    from windcontrol.models import wind
+
+    series = wind.kaimal(s.turbulence_mean, s.turbulence_time, s.period, s.seed + 1000,
+                         hub_height=float(turbine.hub_height), turbulence_class="B")
+    top = float(turbine.spec.operation.wind_cut_out)
+    return wind.WindSeries(series.dt, np.clip(series.values, 1.0, top), name="wind",
+                           meta={**series.meta, "clipped_to": (1.0, top)})
+
+
+def simulate_turbine(turbine: Any, t: np.ndarray, wind: np.ndarray, load: float, omega0: float,
+                     inertia: float | None = None) -> np.ndarray:
+    """Speed [rad/s] of the simulated turbine, J dω/dt = Q_aero(ω, U) − Q_gen(ω, R), at the times ``t`` [s]
+    (increasing), with the wind ``wind`` [m/s] held from each ``t[k]`` to ``t[k+1]`` (as the loop holds it between
+    ticks), from ``omega0`` [rad/s] at ``t[0]``; R = ``load`` [Ω], J = ``inertia`` (default J_t) [kg m²].
+    Integrated by classical RK4 with 4 sub-steps per tick interval (the wind is constant on each; steps of
+    ≤ 2.5 ms against the rotor's time constant of seconds: the truncation error is far below the meters' noise)."""
+    from windcontrol.emulator.compensation import pmsg_torque
+    from windcontrol.emulator.loop import CqCurve
+    from windcontrol.emulator.reference import circuit_of
+
+    curve = CqCurve(turbine)
+    circ = circuit_of(turbine)
+    J = float(turbine.spec.drivetrain.J_t) if inertia is None else float(inertia)
+    t = np.asarray(t, dtype=float)
+    u = np.maximum(np.asarray(wind, dtype=float), 0.1)
+
+    def f(w: float, v: float) -> float:
+        return (curve.k * curve(w * curve.radius / v) * v * v - pmsg_torque(circ, w, load)) / J
+
+    out = np.empty_like(t)
+    w = out[0] = float(omega0)
+    for k in range(t.size - 1):
+        v, h = float(u[k]), (t[k + 1] - t[k]) / 4.0
+        for _ in range(4):
+            k1 = f(w, v)
+            k2 = f(w + 0.5 * h * k1, v)
+            k3 = f(w + 0.5 * h * k2, v)
+            k4 = f(w + h * k3, v)
+            w += h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+        out[k + 1] = w
+    return out
+
+
+def tracking_metrics(omega: np.ndarray, omega_model: np.ndarray) -> dict[str, float]:
+    """How well a speed trace follows a model's [rad/s]: ``rms_error`` [rad/s], ``rms_error_pct_of_std``
+    (RMS error in percent of the model trace's standard deviation) [%], ``correlation`` (Pearson) [-],
+    ``std_ratio`` (measured std / model std) [-]."""
+    a, b = np.asarray(omega, dtype=float), np.asarray(omega_model, dtype=float)
+    rms = float(np.sqrt(np.mean((a - b) ** 2)))
+    sd = float(np.std(b))
+    return {"rms_error": rms, "rms_error_pct_of_std": 100.0 * rms / sd if sd > 0 else math.inf,
+            "correlation": float(np.corrcoef(a, b)[0, 1]), "std_ratio": float(np.std(a) / sd) if sd > 0 else 0.0}
+
+
+def turbulent_run(bench: _Bench, turbine: Any, s: ValidationSettings, series: Any,
+                  inertia: bool) -> tuple[dict, dict]:
+    """One turbulent-wind run (compensation on, inertia emulation ``inertia``); its summary row and traces.
+
+    The loop starts at the model's equilibrium for the series' first value and, after each tick, takes the wind
+    of the series at the next deadline (``set_wind``). The simulated turbines (J_t, and J_rig for reference)
+    integrate the wind the loop logged. The row has :func:`tracking_metrics` against J_t (after the first 0.5 s,
+    the PI's friction learning) and ``rms_error_rig_model`` [rad/s] against the J_rig simulation.
+    """
+    from windcontrol.emulator.loop import EmulatorConfig
+
+    values, grid = np.asarray(series.values), series.time
+    omega0 = _steady(turbine, float(values[0]), s.turbulence_load)["omega"]
+    top = float(turbine.spec.operation.wind_cut_out)
+
+    def feed(e: Any, sample: dict) -> None:
+        e.set_wind(min(max(float(np.interp(sample["t"] + s.period, grid, values)), 0.0), top))
+
+    cfg = EmulatorConfig(period=s.period, wind=float(values[0]), compensation=True, inertia_emulation=inertia,
+                         io_timeout=s.io_timeout)
+    out = bench.run(s.turbulence_load, s.turbulence_time, omega0, cfg, on_tick=feed)
+    t = np.array([x["t"] for x in out])
+    u = np.array([x["wind"] for x in out])
+    om = np.array([x["omega"] for x in out])
+    sim = simulate_turbine(turbine, t, u, s.turbulence_load, omega0)
+    sim_rig = simulate_turbine(turbine, t, u, s.turbulence_load, omega0, inertia=float(turbine.spec.rig.J_rig))
+    m = t >= 0.5
+    name = f"inertia emulation {'on' if inertia else 'off'}"
+    row = {"case": name, "inertia_emulation": inertia, **tracking_metrics(om[m], sim[m]),
+           "rms_error_rig_model": float(np.sqrt(np.mean((om[m] - sim_rig[m]) ** 2))),
+           "wind_mean": float(np.mean(u)), "wind_std": float(np.std(u)), "omega_mean": float(np.mean(om)),
+           "overruns": int(sum(1 for x in out if x["lateness"] > s.period)),
+           "tripped": bool(any(x["tripped"] for x in out))}
+    return row, {"name": name, "t": t, "wind": u, "omega": om, "omega_model": sim, "omega_model_rig": sim_rig}
 
 
 def _figures(report: Any, result: ValidationResult) -> None:
@@ -288,7 +484,28 @@ def _figures(report: Any, result: ValidationResult) -> None:
             ax.grid(True, alpha=0.3)
         axes[0][0].set_ylabel("rotor speed [rad/s]")
         axes[0][0].legend(fontsize=8)
-        report.figure(fig, "load_steps", "Load steps with inertia emulation, compensation on and off.")
+        report.figure(fig, "load_steps", "Load steps: compensation on and off with inertia emulation, and "
+                                         "without inertia emulation (compensation on).")
+    if result.turbulence_traces:
+        trs = result.turbulence_traces
+        fig, axes = plt.subplots(3, 1, figsize=(11, 7.5), sharex=True)
+        axes[0].plot(trs[0]["t"], trs[0]["wind"], "b-", lw=0.8)
+        axes[0].set_ylabel("wind [m/s]")
+        axes[1].plot(trs[0]["t"], trs[0]["omega_model"], "k-", lw=1.2, label="simulated turbine (J_t)")
+        for tr, style in zip(trs, ("r-", "g-"), strict=False):
+            axes[1].plot(tr["t"], tr["omega"], style, lw=0.8, label=f"rig, {tr['name']}")
+        axes[1].set_ylabel("rotor speed [rad/s]")
+        axes[1].legend(fontsize=8)
+        for tr, style in zip(trs, ("r-", "g-"), strict=False):
+            axes[2].plot(tr["t"], tr["omega"] - tr["omega_model"], style, lw=0.8, label=tr["name"])
+        axes[2].axhline(0.0, color="k", lw=0.5)
+        axes[2].set_ylabel("rig − simulated [rad/s]")
+        axes[2].set_xlabel("time [s]")
+        axes[2].legend(fontsize=8)
+        for ax in axes:
+            ax.grid(True, alpha=0.3)
+        report.figure(fig, "turbulence", "Turbulent wind: the rig's speed with inertia emulation on and off beside "
+                                         "the simulated 1.81 kg m² turbine fed the same wind.")
 
 
 def run(settings: ValidationSettings, out: str | Path,
@@ -306,7 +523,6 @@ def run(settings: ValidationSettings, out: str | Path,
     ConfigError  bad settings, turbine or output folder;  DeviceError  the virtual rig did not start.
     """
     from windcontrol.emulator.loop import EmulatorConfig
-    from windcontrol.emulator.reference import steady_state
     from windcontrol.models.turbine import load_turbine
     from windcontrol.report import Report, writable_folder
 
@@ -318,27 +534,38 @@ def run(settings: ValidationSettings, out: str | Path,
     turbine = load_turbine(s.turbine)
     p = int(turbine.spec.generator.pole_pairs)
     result = ValidationResult(s)
-    with tempfile.TemporaryDirectory(prefix="wc-rig-") as tmp, _Bench(s.turbine, s.seed, Path(tmp)) as bench:
-        for load in s.loads:
-            ss = steady_state(turbine, s.wind, load)
-            ss = dict(ss, rpm=ss["omega"] * 60 / (2 * math.pi))
-            cfg = EmulatorConfig(period=s.period, wind=s.wind, inertia_emulation=False)
-            samples = bench.run(load, s.settle + s.average, ss["omega"], cfg)
-            meas = steady_point(samples, s.settle, p)
-            row: dict[str, Any] = {"load": load}
-            for k in ("power", "voltage_ll", "current", "frequency", "tsr", "rpm", "torque", "omega"):
-                row[f"{k}_model"] = ss[k]
-                row[f"{k}_emulator"] = meas[k]
-                row[f"{k}_err_pct"] = 100.0 * (meas[k] / ss[k] - 1.0)
-            row["omega_rsd"] = meas["omega_rsd"]
-            row["tripped"] = bool(any(x["tripped"] for x in samples))
-            result.steady.append(row)
-            done(f"steady state {load:g} Ω")
-        for case in s.steps:
-            row, tr = load_step(bench, turbine, case, s)
-            result.steps.append(row)
-            result.traces.append(tr)
-            done(f"step: {case.name}")
+    try:
+        with tempfile.TemporaryDirectory(prefix="wc-rig-") as tmp, _started_bench(s, turbine, Path(tmp)) as bench:
+            for load in s.loads:
+                ss = _steady(turbine, s.wind, load)
+                ss = dict(ss, rpm=ss["omega"] * 60 / (2 * math.pi))
+                cfg = EmulatorConfig(period=s.period, wind=s.wind, inertia_emulation=False, io_timeout=s.io_timeout)
+                samples = bench.run(load, s.settle + s.average, ss["omega"], cfg)
+                meas = steady_point(samples, s.settle, p)
+                row: dict[str, Any] = {"load": load}
+                for k in ("power", "voltage_ll", "current", "frequency", "tsr", "rpm", "torque", "omega"):
+                    row[f"{k}_model"] = ss[k]
+                    row[f"{k}_emulator"] = meas[k]
+                    row[f"{k}_err_pct"] = 100.0 * (meas[k] / ss[k] - 1.0)
+                row["omega_rsd"] = meas["omega_rsd"]
+                row["tripped"] = bool(any(x["tripped"] for x in samples))
+                result.steady.append(row)
+                done(f"steady state {load:g} Ω")
+            for case in s.steps:
+                row, tr = load_step(bench, turbine, case, s)
+                result.steps.append(row)
+                result.traces.append(tr)
+                done(f"step: {case.name}")
+            if s.turbulence_time > 0:
+                series = turbulence_wind(turbine, s)
+                for inertia in (True, False):
+                    row, tr = turbulent_run(bench, turbine, s, series, inertia)
+                    result.turbulence.append(row)
+                    result.turbulence_traces.append(tr)
+                    done(f"turbulent wind, {row['case']}")
+    finally:  # the remembered equilibria of this turbine object
+        for key in [k for k in _STEADY_CACHE if k[0] == id(turbine)]:
+            del _STEADY_CACHE[key]
     report = Report("Emulator validation: virtual rig vs turbine model", out)
     report.settings({k: (v if not isinstance(v, tuple) else str(v)) for k, v in asdict(s).items()})
     report.heading(f"Steady state at {s.wind:g} m/s across the load bank")
@@ -350,12 +577,25 @@ def run(settings: ValidationSettings, out: str | Path,
             "rpm_emulator", "rpm_err_pct", "torque_model", "torque_emulator", "torque_err_pct", "tripped")
     report.table([{k: r[k] for k in cols} for r in result.steady], "Emulator vs model", csv_name="steady_state.csv")
     report.heading("Load steps")
-    report.text("Step of the load resistance at t = 0 with inertia emulation on; the model transient integrates "
-                "J_t dω/dt = Q_aero − Q_gen from the old equilibrium. Without compensation the rig's friction "
-                "(1–3 N m) leaves a steady speed error.")
+    report.text("Step of the load resistance at t = 0; the model transient integrates J_t dω/dt = Q_aero − Q_gen "
+                "from the old equilibrium (track_rms_pct_of_step: RMS difference in % of the model's speed change; "
+                "track_rms_pct_of_step_rig: the same against the transient with the rig's inertia J_rig). Without "
+                "compensation the rig's friction (1–3 N m) leaves a steady speed error; without inertia emulation "
+                "the rig answers with its own inertia, about twice as fast as the turbine.")
     report.table(result.steps, "Load steps", csv_name="load_steps.csv")
+    if result.turbulence:
+        ser = result.turbulence_traces[0]
+        report.heading("Turbulent wind")
+        report.text(f"A seeded Kaimal series (IEC class B, mean {s.turbulence_mean:g} m/s, {s.turbulence_time:g} s; "
+                    f"measured mean {np.mean(ser['wind']):.2f} m/s, std {np.std(ser['wind']):.2f} m/s) fed to the "
+                    f"loop tick by tick at {s.turbulence_load:g} Ω, compensation on, inertia emulation on and off. "
+                    "The simulated turbine integrates J_t dω/dt = Q_aero − Q_gen (no friction) with the wind the loop "
+                    "used, from the same start; RMS error and correlation of the speed after the first 0.5 s. "
+                    "rms_error_rig_model: RMS error against the same simulation with J_rig.")
+        report.table(result.turbulence, "Rig speed vs the simulated turbine", csv_name="turbulence.csv")
     _figures(report, result)
-    (out / "results.json").write_text(json.dumps({"steady": result.steady, "steps": result.steps}, indent=1))
+    (out / "results.json").write_text(json.dumps({"steady": result.steady, "steps": result.steps,
+                                                  "turbulence": result.turbulence}, indent=1))
     result.report_path = report.write()
     done("report")
     return result

@@ -1,11 +1,12 @@
-// windcontrol emulator page: cq–λ curve with the operating point (red), time series, wind control, e-stop.
+// windcontrol emulator page: cq–λ curve with the operating point (red), time series, wind and load control,
+// start/stop/e-stop, logging with download, loop rate/jitter/comm-error status.
 "use strict";
 const qs = new URLSearchParams(location.search);
 const token = qs.get("token");
 const tq = token ? ("?token=" + encodeURIComponent(token)) : "";
 const $ = (id) => document.getElementById(id);
 const N = 600;
-let ws = null, lastMsg = 0, lastPlot = 0, windMax = 20;
+let ws = null, lastMsg = 0, lastPlot = 0, windMax = 20, lastAnswer = null;
 const series = { t: [], omega: [], qa: [], qc: [], qg: [], p: [] };
 
 function layout(title, ytitle) {
@@ -18,6 +19,16 @@ async function init() {
   const curve = await (await fetch("/api/curve" + tq)).json();
   windMax = curve.wind_max;
   for (const el of [$("wind-slider"), $("wind-number")]) { el.max = windMax; }
+  if (curve.loads) {
+    const sel = $("load-select");
+    for (const r of curve.loads) { const o = document.createElement("option"); o.value = r; o.textContent = r; sel.appendChild(o); }
+    $("load-control").hidden = false;
+  }
+  if (curve.logging) {
+    $("log-download").href = "/api/log?format=csv" + (token ? "&token=" + encodeURIComponent(token) : "");
+    $("log-download-parquet").href = "/api/log?format=parquet" + (token ? "&token=" + encodeURIComponent(token) : "");
+    $("log-control").hidden = false;
+  }
   Plotly.newPlot("curve", [
     { x: curve.tsr, y: curve.cq, mode: "lines", name: "cq(λ)", line: { color: "#1f77b4" } },
     { x: [0], y: [0], mode: "markers", name: "operating point", marker: { color: "red", size: 12 } },
@@ -49,10 +60,16 @@ function setLoop(alive, text) {
 function push(arr, v) { arr.push(v); if (arr.length > N) { arr.shift(); } }
 
 function onMessage(m) {
-  if (m.type === "error") { $("message").textContent = m.message; return; }
+  if (m.type === "error" || m.type === "info") { $("message").textContent = m.message; return; }
   if (m.type !== "status") { return; }
   setLoop(m.alive);
   $("pid-value").textContent = m.loop_pid === null ? "–" : m.loop_pid;
+  if (m.rig && m.rig.load !== null) { $("load-value").textContent = m.rig.load; }
+  for (const a of (m.answers || [])) {  // the loop's answers to commands: show new refusals (e.g. start while tripped)
+    if (lastAnswer !== null && a.n > lastAnswer && a.type === "error") { $("message").textContent = a.message; }
+  }
+  if (m.answers && m.answers.length) { lastAnswer = Math.max(lastAnswer || 0, ...m.answers.map((a) => a.n)); }
+  else if (lastAnswer === null) { lastAnswer = 0; }
   const s = m.sample;
   if (!s) { return; }
   const tr = $("trip-status");
@@ -67,10 +84,27 @@ function onMessage(m) {
   $("overrun-value").textContent = s.overruns;
   const c = s.comm_errors || {};
   $("comm-value").textContent = (c.drive_timeouts || 0) + " / " + (c.drive_checksum_errors || 0);
+  $("meter-value").textContent = s.meter_errors === undefined ? "–" : s.meter_errors;
+  const tm = s.timing || {};
+  if (tm.rate !== undefined) {
+    $("rate-value").textContent = tm.rate.toFixed(1);
+    $("jitter-value").textContent = (tm.jitter_p99 * 1e3).toFixed(2);
+    $("jitter-max-value").textContent = (tm.jitter_max * 1e3).toFixed(2);
+  }
+  const rs = $("run-status");
+  const running = s.running !== false;
+  rs.textContent = running ? "RUNNING" : "STOPPED";
+  rs.className = "badge " + (running ? "ok" : "stopped");
+  const lg = s.logging || {};
+  $("log-status").textContent = lg.active ? ("on: " + lg.name + " (" + lg.rows + " rows)")
+    : (lg.name ? ("off (last: " + lg.name + ", " + lg.rows + " rows)") : "off");
   if (!m.alive) { return; }
   push(series.t, s.t); push(series.omega, s.omega); push(series.qa, s.torque_aero);
   push(series.qc, s.torque_cmd); push(series.qg, s.torque_gen); push(series.p, s.power);
   Plotly.restyle("curve", { x: [[s.tsr]], y: [[s.cq]] }, [1]);
+  const now = Date.now();  // redraw the time series at most 4 times a second (the page must not load the machine)
+  if (now - lastPlot < 250) { return; }
+  lastPlot = now;
   Plotly.restyle("speed", { x: [series.t], y: [series.omega] }, [0]);
   Plotly.restyle("torque", { x: [series.t, series.t, series.t], y: [series.qa, series.qc, series.qg] }, [0, 1, 2]);
   Plotly.restyle("power", { x: [series.t], y: [series.p] }, [0]);
@@ -95,4 +129,10 @@ $("wind-number").addEventListener("change", (e) => setWind(e.target.value));
 $("wind-set").addEventListener("click", () => setWind($("wind-number").value));
 $("estop").addEventListener("click", () => send({ cmd: "estop" }));
 $("reset").addEventListener("click", () => send({ cmd: "reset" }));
+$("start").addEventListener("click", () => send({ cmd: "start" }));
+$("halt").addEventListener("click", () => send({ cmd: "halt" }));
+$("load-set").addEventListener("click", () => send({ cmd: "load", value: Number($("load-select").value) }));
+$("spin").addEventListener("click", () => send({ cmd: "spin" }));
+$("log-start").addEventListener("click", () => send({ cmd: "log_start" }));
+$("log-stop").addEventListener("click", () => send({ cmd: "log_stop" }));
 init();

@@ -126,9 +126,11 @@ def study_cmd(
 ) -> None:
     """Run an end-to-end study and write its report (HTML with embedded figures, CSV/JSON numbers)."""
     from windcontrol.errors import ConfigError
+    from windcontrol.report import writable_folder
 
     if name not in STUDIES:
         raise ConfigError(f"study: expected one of {list(STUDIES)}, found {name!r}")
+    writable_folder(out, "--out")  # before any progress output: a bad folder is one line on stderr, nothing else
     if name == "novak1995":
         _run_novak(out, quick=quick, seed=seed)
         return

@@ -285,7 +285,8 @@ def test_cli_bad_out_prints_one_line_and_exits_2(tmp_path):
     p = subprocess.run([sys.executable, "-c", "from windcontrol.cli import main; main()", "study", "crane",
                         "--quick", "--out", str(f)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2, p.stderr
-    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]  # stdout: the progress spinner only
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert p.stdout.strip() == ""  # the folder is checked before the progress display starts
     assert len(lines) == 1 and "out: expected a writable folder" in lines[0] and "not_a_folder" in lines[0]
 
 

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
+import scipy.optimize
 
 from windcontrol.control import ipc
 from windcontrol.errors import ConfigError, DesignError
@@ -17,11 +21,11 @@ def cyclic(nrel5mw):
     return ipc.compare_cyclic(nrel5mw, 16.0, duration=30.0)
 
 
-def _lifted_periodic_riccati(plant, turbine, wind, n_steps):
+def _lifted_periodic_riccati(plant, turbine, wind, n_steps, inflow="sheared"):
     """Independent reference for P(ψ = 0): zero-order-hold discretisation of A(ψ), B(ψ) over one revolution in
     ``n_steps`` steps, lifted to a time-invariant system x_{k+1} = Φ x_k + Γ U_k (U_k all inputs of the revolution)
     with the revolution's quadratic cost (incl. the x–U cross term), solved by scipy's DARE."""
-    A, B, _, _, w = ipc.linear_periodic(plant, turbine, wind, n_steps)
+    A, B, _, _, w = ipc.linear_periodic(plant, turbine, wind, n_steps, inflow)
     Q, R = ipc._weights(plant, None)
     n, m, h = 10, 3, 2 * math.pi / w / n_steps
     Phi, Gam = np.eye(n), np.zeros((n, n_steps * m))
@@ -39,11 +43,78 @@ def _lifted_periodic_riccati(plant, turbine, wind, n_steps):
     return scipy.linalg.solve_discrete_are(Phi, Gam, qq, rr, s=ss)
 
 
+def _f_numpy(plant):
+    """The model's right-hand side as a plain float function (for scipy's integrator and finite differences)."""
+    f = jax.jit(lambda x, u, v: plant.derivatives_fn(x, u, v, plant.params))
+    return lambda x, u, v: np.asarray(f(jnp.asarray(x), jnp.asarray(u), jnp.asarray([v])))
+
+
+def test_periodic_trim_is_a_periodic_orbit(nrel5mw):
+    """The sheared-inflow trim is a periodic solution of the non-linear model: integrated independently (scipy's
+    DOP853 in time, rtol 1e-8) from x̄*(0) at constant collective pitch β* until ψ = 2π, the state returns to x̄*(0)
+    and passes through x̄*(ψ_j) on the way (tolerance 1e-5 of each state's scale; seen 2e-9: the trim's RK4 in
+    azimuth with 1152 steps and the integrator's error); the azimuth-mean speed is rated (by construction, 1e-9).
+    Discriminating: the uniform-wind trim started in the same sheared wind is far from periodic (flap deflection
+    off by > 0.1 m after one revolution; the 1P flap amplitude is ~0.7 m)."""
+    plant = ipc.ipc_plant(nrel5mw)
+    X, beta, w = ipc.periodic_trim(plant, nrel5mw, 16.0, 8)
+    f = _f_numpy(plant)
+    u = np.full(3, beta)
+
+    def run(x0):
+        ev = lambda t, x: x[0] - 2 * math.pi  # noqa: E731
+        ev.terminal = True
+        return scipy.integrate.solve_ivp(lambda t, x: f(x, u, 16.0), (0.0, 20.0), np.concatenate([[0.0], x0]),
+                                         method="DOP853", rtol=1e-8, atol=1e-10, events=ev, dense_output=True)
+
+    sol = run(X[0])
+    x_end = sol.y_events[0][0][1:]
+    scale = np.array([w, *[abs(beta)] * 3, *[1.0] * 6])
+    np.testing.assert_allclose(x_end / scale, X[0] / scale, atol=1e-5)
+    # on the way: at ψ_j = 2πj/8 (find the time by root-finding the dense output's azimuth)
+    for j in range(1, 8):
+        tj = scipy.optimize.brentq(lambda t, j=j: sol.sol(t)[0] - 2 * math.pi * j / 8, 0.0, sol.t_events[0][0])
+        np.testing.assert_allclose(sol.sol(tj)[1:] / scale, X[j] / scale, atol=1e-5)
+    assert ipc.periodic_trim(plant, nrel5mw, 16.0, 576)[0][:, 0].mean() == pytest.approx(w, rel=1e-9)
+    xu = ipc.linear_periodic(plant, nrel5mw, 16.0, 4, "uniform")[2]
+    sol_u = run(xu)
+    assert np.abs(sol_u.y_events[0][0][5:8] - xu[4:7]).max() > 0.1
+
+
+def test_sheared_design_model_jacobians(nrel5mw):
+    """A(ψ) of the sheared design model is the Jacobian along the periodic trim: central finite differences (step
+    1e-6 of each state's scale; truncation + round-off ~1e-7 relative, tolerance 1e-5 of the largest entry) at
+    three azimuths; B is the actuator's 1/τ_β (constant: the azimuth-dependent pitch sensitivities ∂F_i/∂β_i sit in
+    A's pitch columns). Discriminating: the uniform-trim Jacobians differ by > 5 % somewhere (seen 18 %, ∂q̈/∂ω)."""
+    plant = ipc.ipc_plant(nrel5mw)
+    n = 12
+    A, B, _, u, _ = ipc.linear_periodic(plant, nrel5mw, 16.0, n, "sheared")
+    X = ipc.periodic_trim(plant, nrel5mw, 16.0, n)[0]
+    f = _f_numpy(plant)
+    scale = np.array([1.0, *[0.1] * 3, *[1.0] * 6])
+    for j in (0, 5, 9):
+        psi = 2 * math.pi * j / n
+        x = np.concatenate([[psi], X[j]])
+        fd = np.zeros((10, 10))
+        for i in range(10):
+            e = np.zeros(11)
+            e[i + 1] = 1e-6 * scale[i]
+            fd[:, i] = (f(x + e, u, 16.0) - f(x - e, u, 16.0))[1:] / (2 * e[i + 1])
+        np.testing.assert_allclose(A[j], fd, atol=1e-5 * np.abs(fd).max())
+    tau = plant.params.pitch_tau
+    np.testing.assert_allclose(B[:, 1:4, :], np.broadcast_to(np.eye(3) / tau, (n, 3, 3)), rtol=1e-12)
+    Au = ipc.linear_periodic(plant, nrel5mw, 16.0, n, "uniform")[0]
+    sc = np.abs(Au).max(axis=0)
+    assert (np.abs(A - Au) / np.where(sc > 0, sc, 1.0)).max() > 0.05
+
+
 def test_periodic_riccati_is_the_lifted_dare_solution(cyclic, nrel5mw):
-    """(a) really is the periodic LQ solution: P(0) from the backward Riccati integration equals the DARE solution
-    of the lifted one-revolution problem (scipy). The lifting's ZOH/rectangle discretisation is O(h): seen 0.23 %,
-    0.11 %, 0.06 % at 144, 288, 576 steps, so 0.5 % at 144 steps; and the check discriminates: the averaged design's
-    P is ~0.9 % away, at least 3x further than the periodic one."""
+    """(a) really is the periodic LQ solution of the sheared design model: P(0) from the backward Riccati
+    integration equals the DARE solution of the lifted one-revolution problem (scipy). The lifting's
+    ZOH/rectangle discretisation is O(h): seen 0.25 % at 144 and 0.13 % at 288 steps, so 0.5 % at 144 steps (288
+    would double the test time: the DARE has 864 inputs); and the check discriminates: the averaged design's P is
+    0.8 % away, more than 2.5x further than the periodic one (seen 3.3x; the O(h) lifting error bounds the ratio
+    at this step)."""
     plant = ipc.ipc_plant(nrel5mw)
     P_lift = _lifted_periodic_riccati(plant, nrel5mw, 16.0, 144)
     d = cyclic["designs"]
@@ -51,21 +122,26 @@ def test_periodic_riccati_is_the_lifted_dare_solution(cyclic, nrel5mw):
     err_a = np.abs(d["periodic"].P[0] - P_lift).max() / scale
     err_c = np.abs(d["averaged"].P[0] - P_lift).max() / scale
     assert err_a < 5e-3
-    assert err_c > 3.0 * err_a
+    assert err_c > 2.5 * err_a
 
 
-def test_lq_cost_periodic_optimal_sampled_near_averaged_slightly_worse(cyclic):
-    """On the criterion the designs minimise (LQ cost of the linear periodic model from 8 seeded initial
-    deviations): (a)'s simulated cost is x₀ᵀP(0)x₀ (RK4 + gain-table interpolation: 0.1 % tolerance); no other
-    feedback law can do better (per sample, up to that 0.1 %); (b) is within 0.5 % of (a) in total (seen 0.10 %),
-    (c) is worse by more than 0.5 % and less than 10 % (seen 2.1 %), collective by more than 20 % (seen 46 %)."""
+def test_lq_cost_periodic_optimal_sampled_near_averaged_slightly_worse(cyclic, nrel5mw):
+    """On the criterion the designs minimise (LQ cost of the linear periodic model about the sheared-inflow trim,
+    from 8 seeded initial deviations): (a)'s simulated cost is x₀ᵀP(0)x₀ (RK4 + gain-table interpolation: 0.1 %
+    tolerance); no other feedback law can do better (per sample, up to that 0.1 %) — including (a) designed on the
+    uniform-inflow model (seen +0.55 %); (b) is within 0.5 % of (a) in total (seen 0.07 %), (c) is worse by more
+    than 0.5 % and less than 10 % (seen 1.7 %), collective by more than 20 % (seen 45 %)."""
     m, X0 = cyclic["metrics"], cyclic["initial_deviations"]
     P0 = cyclic["designs"]["periodic"].P[0]
     exact = np.einsum("ni,ij,nj->n", X0, P0, X0)
     ja = m["periodic"]["linear_cost"]
     np.testing.assert_allclose(ja, exact, rtol=1e-3)
-    for k in ("sampled", "averaged", "collective"):
-        assert np.all(m[k]["linear_cost"] >= ja * (1 - 1e-3))
+    plant = ipc.ipc_plant(nrel5mw)
+    a_uniform = ipc.periodic_lqr(plant, nrel5mw, 16.0, inflow="uniform")
+    ju = ipc.linear_lq_cost(a_uniform, plant, nrel5mw, X0, inflow="sheared")
+    for j in (m["sampled"]["linear_cost"], m["averaged"]["linear_cost"], m["collective"]["linear_cost"], ju):
+        assert np.all(j >= ja * (1 - 1e-3))
+    assert np.sum(ju) / np.sum(ja) - 1 > 1e-3  # the uniform design really is a different law on this model
     tot = {k: float(np.sum(m[k]["linear_cost"])) for k in m}
     assert tot["sampled"] / tot["periodic"] - 1 < 5e-3
     assert 5e-3 < tot["averaged"] / tot["periodic"] - 1 < 0.1
@@ -82,7 +158,7 @@ def test_periodic_and_sampled_give_near_identical_loads(cyclic):
 
 
 def test_cyclic_reduces_1p_peak_to_peak_at_higher_duty(cyclic):
-    """All three cyclic designs more than halve the 1P root-moment p2p of the collective LQR (seen 0.40x) at more
+    """All three cyclic designs more than halve the 1P root-moment p2p of the collective LQR (seen 0.39x) at more
     than twice its pitch duty (seen 2.9x)."""
     m = cyclic["metrics"]
     col = m["collective"]
@@ -92,16 +168,25 @@ def test_cyclic_reduces_1p_peak_to_peak_at_higher_duty(cyclic):
         assert m[k]["pitch_duty"] > 2.0 * col["pitch_duty"]
 
 
-def test_averaged_is_close_to_periodic_on_forced_loads(cyclic):
-    """The source found (c) slightly worse in loads. Here the 1P forcing (shear, shadow) is not in the design model,
-    so no design is optimal for the forced 1P response and theory gives no ordering; (c) comes out 2.0 % *lower*
-    1P p2p than (a) (and 3.1 % lower LQ cost along the forced run) at 0.9 % more pitch duty (reported in the
-    issue). Pinned: within 5 % of (a), while the gains do differ (> 5 % of the largest gain; seen 7.9 %)."""
+def test_averaged_vs_periodic_on_forced_loads(cyclic):
+    """The source found (c) slightly worse in loads. Even on the sheared-inflow design model (linearised about the
+    periodic trim) the 1P part of the trim is a deterministic forcing that none of the Riccati designs minimises:
+    (c) comes out 0.6 % *lower* in 1P p2p than (a) at 0.3 % more pitch duty (was 2.0 % lower on the uniform-inflow
+    model; reported in the issue). Pinned: within 2 % of (a), while the gains do differ (> 3 % of the largest gain;
+    seen 6.0 %). The forced *linear* criterion (periodic steady state of the linear model about the trim,
+    :func:`ipc.forced_lq_cost`) is an independent computation of the same effect: it ranks (a)/(c) like the
+    non-linear run's forced cost (same sign of the difference, both seen −0.7 %/−0.9 %) and the collective law
+    more than 3x worse than any cyclic one (seen 5.7x), so the ordering is a property of the linear problem, not a
+    non-linear artefact."""
     m = cyclic["metrics"]
     a, c = m["periodic"]["p2p_1p"], m["averaged"]["p2p_1p"]
-    assert abs(c - a) / a < 0.05
+    assert abs(c - a) / a < 0.02
     K = cyclic["designs"]
-    assert np.abs(K["periodic"].K - K["averaged"].K).max() > 0.05 * np.abs(K["averaged"].K).max()
+    assert np.abs(K["periodic"].K - K["averaged"].K).max() > 0.03 * np.abs(K["averaged"].K).max()
+    fa, fc = m["periodic"]["forced_cost"], m["averaged"]["forced_cost"]
+    assert np.sign(fc - fa) == np.sign(m["averaged"]["lq_cost"] - m["periodic"]["lq_cost"])
+    for k in ("periodic", "sampled", "averaged"):
+        assert m["collective"]["forced_cost"] > 3.0 * m[k]["forced_cost"]
 
 
 def test_rotor_as_sensor_recovers_shear(cyclic):
@@ -121,6 +206,11 @@ def test_uniform_wind_periodic_equals_averaged(nrel5mw):
     a = ipc.periodic_lqr(plant, nrel5mw, 16.0, n_psi=8)
     c = ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8)
     np.testing.assert_allclose(a.K, c.K, rtol=1e-5, atol=1e-8 * np.abs(c.K).max())
+    # and the periodic trim is the constant uniform-wind trim (the shooting's Newton tolerance is 1e-10)
+    X, beta, _ = ipc.periodic_trim(plant, nrel5mw, 16.0, 8)
+    xu = ipc.linear_periodic(plant, nrel5mw, 16.0, 4, "uniform")[2]
+    np.testing.assert_allclose(X, np.broadcast_to(xu, X.shape), rtol=1e-8, atol=1e-9)
+    assert beta == pytest.approx(xu[1], rel=1e-8)
 
 
 def test_ipc_errors(nrel5mw):
@@ -142,3 +232,7 @@ def test_ipc_errors(nrel5mw):
         ipc.linear_lq_cost(d, plant, nrel5mw, np.zeros((2, 9)))
     with pytest.raises(ConfigError, match="n_fine"):
         ipc.linear_lq_cost(d, plant, nrel5mw, np.zeros((2, 10)), n_fine=7)
+    with pytest.raises(ConfigError, match="inflow"):
+        ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8, inflow="turbulent")
+    with pytest.raises(ConfigError, match="n_fine"):
+        ipc.forced_lq_cost(d, plant, nrel5mw, n_fine=3)

@@ -16,25 +16,48 @@ cp/ct table at its own wind and pitch (blade-element momentum collapsed onto one
 β_i) V_i²``, ``Q_i = ⅓ ½ρπR³ c_P(λ_i, β_i)/λ_i V_i²``, λ_i = ωR/V_i. Out-of-plane blade-root moment
 ``M_i = r_c k_f q_i`` [N m]. Gravity, tilt, edgewise and tower motion are left out.
 
-Gains (u = β* − K(ψ)(x̄ − x̄*), x̄ = x without ψ, linearised about the collective trim in uniform wind V):
-(a) :func:`periodic_lqr` integrates the Riccati differential equation backward over revolutions until its solution
-is periodic; (b) :func:`sampled_lqr` solves the steady Riccati equation at azimuth samples and interpolates the gains;
-(c) :func:`averaged_lqr` solves it once for the matrices averaged over a revolution; :func:`collective_lqr` is the
-collective reference (one pitch command for all blades).
+Design model (:func:`linear_periodic`, ``inflow``)
+--------------------------------------------------
+``inflow="sheared"`` (default; Bottasso's A(ψ, x*, u*, p), B(ψ, x*, u*, p)): the linearisation about the
+*periodic trim in the sheared, shadowed inflow* — :func:`periodic_trim` finds by Newton shooting the collective
+pitch β* and the 2π-periodic motion x̄*(ψ) (rotor speed with 3P ripple, flap deflection and rate with 1P/3P
+content) whose azimuth-mean speed is rated; A(ψ_j) = ∂f̄/∂x̄ at (ψ_j, x̄*(ψ_j), β*), so every blade's
+∂F_i/∂q̇_i, ∂F_i/∂β_i, ∂Q_i/∂ω … is evaluated at its own local wind *and* flap rate. B(ψ) = ∂f̄/∂u is the pitch
+actuator's 1/τ_β and constant in either model: the azimuth-dependent pitch sensitivities are A's pitch columns.
+The regulation set point x̄_ref is the trim's azimuth mean (rated speed, β*, the mean flap deflection): the 1P/3P
+part of the trim, x̄*(ψ) − x̄_ref, is what cyclic pitch is to remove. ``inflow="uniform"`` (kept for comparison; the
+earlier design model): one constant trim, that of uniform wind V (q̇* = 0, the uniform-wind β*), with the
+Jacobians taken there at the blade-local winds V_i(ψ).
 
-What the designs optimise: the LQ criterion ∫ (x̄ᵀQx̄ + uᵀRu) dt of the *linear periodic* model ẋ̄ = A(ψ)x̄ + B(ψ)u
-about the uniform-wind trim, i.e. the transient from an initial deviation (or, equivalently, the mean cost under
-white-noise forcing). On that criterion (a) is optimal among all feedback laws, so (b) and (c) cannot beat it;
-:func:`linear_lq_cost` evaluates it by simulation. The deterministic 1P forcing of shear and tower shadow is *not*
-part of the design model (the drift f(ψ, x̄*, u*) ≠ 0 is left out), so the 1P load reduction in the non-linear
-simulation is a by-product of the flap-state feedback and no design is optimal for it: there the ordering of
-(a)/(b)/(c) is an outcome, not a theorem (in the NREL 5-MW case (c) comes out ~2 % lower in 1P p2p at ~1 % more
-pitch duty; see :func:`compare_cyclic`). :func:`estimate_shear` reconstructs V_s, V_c of
-V(t, ψ) = V_0 + V_s sin ψ + V_c cos ψ from the blade-root moments.
+Gains (u = u* − K(ψ)(x̄ − x̄_ref), x̄ = x without ψ): (a) :func:`periodic_lqr` integrates the Riccati
+differential equation backward over revolutions until its solution is periodic; (b) :func:`sampled_lqr` solves the
+steady Riccati equation at azimuth samples and interpolates the gains; (c) :func:`averaged_lqr` solves it once for
+the matrices averaged over a revolution; :func:`collective_lqr` is the collective reference (one pitch command for
+all blades).
+
+What the designs optimise, and what the numbers say
+---------------------------------------------------
+The designs minimise the LQ criterion ∫ (x̄ᵀQx̄ + uᵀRu) dt of the linear periodic model of deviations,
+ẋ̄ = A(ψ)x̄ + B(ψ)u — the transient from an initial deviation (equivalently the mean cost under white-noise
+forcing). On it (a) is optimal among all feedback laws, so (b) and (c) cannot beat it; :func:`linear_lq_cost`
+evaluates it by simulation. The 1P loads, however, are the response to a *deterministic* periodic forcing — in
+the sheared model the offset x̄*(ψ) − x̄_ref of the trim from the set point, in the uniform model the drift
+f̄(ψ, x̄*, u*) ≠ 0 — and that forcing is in neither criterion: the Riccati gains are not optimal for it (the
+optimum would add a periodic feed-forward from the periodic costate of the forced problem, which the source's
+(a)/(b)/(c) do not have). :func:`forced_lq_cost` evaluates the forced problem on the linear sheared model (periodic
+steady state), the linear counterpart of the non-linear run of :func:`compare_cyclic`. NREL 5-MW at 16 m/s, 30 s
+run: on the sheared design model A(ψ) varies by ~3 % of its largest entry (uniform: ~4 %; the trim's flap rate
+partly cancels the wind's 1P in the blade's relative wind), (b) is 0.07 % and (c) 1.7 % worse than (a) on the LQ
+criterion, collective 45 %; in the non-linear run (a) ≈ (b), all cyclic designs cut the 1P root-moment p2p to
+~0.4× collective at ~2.9× the pitch duty, and (c) is still 0.6 % *lower* in 1P p2p than (a) (2.0 % on the uniform
+model) — and also lower on the linear forced criterion, so this ordering is a property of the forced linear
+problem the designs do not solve, not a non-linear artefact (the source found (c) slightly worse).
+:func:`estimate_shear` reconstructs V_s, V_c of V(t, ψ) = V_0 + V_s sin ψ + V_c cos ψ from the blade-root moments.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -50,9 +73,10 @@ from windcontrol.models.plant import Plant
 
 __all__ = ["IPCParams", "ipc_plant", "IPCDesign", "PeriodicGainController", "linear_periodic", "periodic_lqr",
            "sampled_lqr", "averaged_lqr", "collective_lqr", "blade_load_metrics", "estimate_shear",
-           "wind_harmonics", "linear_lq_cost", "compare_cyclic", "IPC_WEIGHTS"]
+           "wind_harmonics", "linear_lq_cost", "forced_lq_cost", "compare_cyclic", "periodic_trim", "IPC_WEIGHTS"]
 
 Array = jax.Array
+_log = logging.getLogger(__name__)
 _TWO_PI = 2.0 * math.pi
 _STATES = ("azimuth", "omega_r", "pitch_1", "pitch_2", "pitch_3", "flap_1", "flap_2", "flap_3", "flap_rate_1",
            "flap_rate_2", "flap_rate_3")
@@ -170,8 +194,9 @@ def ipc_plant(turbine: Any, *, shear: float = 0.2, shear_h: float = 0.05, shadow
 # ------------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class IPCDesign:
-    """Azimuth-scheduled gains ``K[j]`` (n_psi, 3, 10) [rad per state unit] on ψ_j = 2πj/n_psi, the trim ``x_trim``
-    (10,) and ``u_trim`` (3,) [SI], the rotor speed [rad/s], wind [m/s], the method and its Riccati solutions."""
+    """Azimuth-scheduled gains ``K[j]`` (n_psi, 3, 10) [rad per state unit] on ψ_j = 2πj/n_psi, the set point
+    ``x_trim`` (10,) and trim input ``u_trim`` (3,) [SI], the rotor speed [rad/s], wind [m/s], the method, its
+    Riccati solutions and the design model's ``inflow`` ("sheared" or "uniform", see :func:`linear_periodic`)."""
 
     K: np.ndarray
     x_trim: np.ndarray
@@ -181,15 +206,129 @@ class IPCDesign:
     method: str
     P: np.ndarray = field(repr=False, default=None)
     iterations: int = 0
+    inflow: str = "sheared"
 
 
 @jax.jit
-def _jac_psi(p: IPCParams, xbar: Array, u: Array, v: Array, psis: Array) -> tuple[Array, Array]:
-    def one(psi):
+def _jac_psi(p: IPCParams, xbars: Array, u: Array, v: Array, psis: Array) -> tuple[Array, Array]:
+    def one(psi, xbar):
         f = lambda xb, uu: _ipc_f(jnp.concatenate([psi[None], xb]), uu, v[None], p)[1:]  # noqa: E731
         return jax.jacfwd(f, argnums=(0, 1))(xbar, u)
 
-    return jax.vmap(one)(psis)
+    return jax.vmap(one)(psis, xbars)
+
+
+_N_ORBIT = 1152  # RK4 steps per revolution of the periodic trim (divisible by 4, 8, 12, 72, 144, 288, 576)
+
+
+def _orbit(p: IPCParams, v: Array, z: Array) -> tuple[Array, Array]:
+    """One revolution of the non-linear model at constant collective pitch, integrated in the azimuth domain
+    (dx̄/dψ = f̄/ω, RK4, ``_N_ORBIT`` steps) from z = [ω, q_1..3, q̇_1..3, β] at ψ = 0; returns x̄(2π) and x̄(ψ_j)."""
+    beta = z[7] * jnp.ones(3)
+    h = _TWO_PI / _N_ORBIT
+
+    def g(psi, xb):
+        return _ipc_f(jnp.concatenate([psi[None], xb]), beta, v[None], p)[1:] / xb[0]
+
+    def step(xb, j):
+        psi = h * j
+        k1 = g(psi, xb)
+        k2 = g(psi + 0.5 * h, xb + 0.5 * h * k1)
+        k3 = g(psi + 0.5 * h, xb + 0.5 * h * k2)
+        k4 = g(psi + h, xb + h * k3)
+        return xb + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4), xb
+
+    x0 = jnp.concatenate([z[:1], beta, z[1:7]])
+    return jax.lax.scan(step, x0, jnp.arange(_N_ORBIT, dtype=jnp.float64))
+
+
+_FREE = np.array([0, 4, 5, 6, 7, 8, 9])  # x̄ entries solved for periodicity (the pitch states equal β)
+
+
+@jax.jit
+def _orbit_newton_step(p: IPCParams, v: Array, w_ref: Array, z: Array) -> tuple[Array, Array]:
+    """One Newton step on the periodicity residual; the Jacobian by forward differences (one vmapped pass of the
+    orbit over z and its 8 perturbations — a fraction of the compile time of ``jax.jacfwd`` through the scan; the
+    Newton iteration only needs it approximately)."""
+    dz = 1e-7 * jnp.maximum(jnp.abs(z), 1e-3)
+    Z = jnp.concatenate([z[None], z[None] + jnp.diag(dz)])
+
+    def residual(zz):
+        x_end, traj = _orbit(p, v, zz)
+        return jnp.concatenate([(x_end - traj[0])[_FREE], jnp.mean(traj[:, 0], keepdims=True) - w_ref])
+
+    R = jax.vmap(residual)(Z)
+    J = ((R[1:] - R[0]) / dz[:, None]).T
+    return z - jnp.linalg.solve(J, R[0]), R[0]
+
+
+def periodic_trim(plant: Plant, turbine: Any, wind: float, n_psi: int = 72, *, tol: float = 1e-10,
+                  max_iterations: int = 30) -> tuple[np.ndarray, float, float]:
+    """The periodic trim of the individual-pitch model in its own (sheared, shadowed) inflow.
+
+    The collective pitch β* and the initial state are found by Newton shooting (one revolution integrated in the
+    azimuth domain, RK4 with 1152 steps; forward-difference Jacobian) such that the motion at constant pitch
+    β* is 2π-periodic in ψ and its azimuth-mean rotor speed is the rated speed of the operating schedule. The
+    solution is cached per (params object, turbine object, wind, settings).
+
+    Parameters
+    ----------
+    n_psi : azimuth samples of the returned trim [-];  tol : Newton tolerance on the periodicity residual [SI]
+    max_iterations : Newton steps [-]
+
+    Returns
+    -------
+    X (n_psi, 10) : the trim x̄*(ψ_j) on ψ_j = 2πj/n_psi [SI] (linear periodic interpolation where n_psi does not
+    divide 1152); β* [rad]; the rated rotor speed [rad/s].
+
+    Raises
+    ------
+    DesignError
+        Below-rated wind (named), or no convergence within ``max_iterations``.
+    """
+    _check_n(n_psi)
+    traj, beta, w = _orbit_solution(plant, turbine, wind, tol, max_iterations)
+    s = np.arange(n_psi) * _N_ORBIT / n_psi
+    i0 = np.floor(s).astype(int) % _N_ORBIT
+    a = (s - np.floor(s))[:, None]
+    return traj[i0] * (1 - a) + traj[(i0 + 1) % _N_ORBIT] * a, beta, w
+
+
+_ORBIT_CACHE: dict[tuple[int, int, float, float, int], tuple[Any, Any, tuple[np.ndarray, float, float]]] = {}
+
+
+def _orbit_solution(plant: Plant, turbine: Any, wind: float, tol: float = 1e-10, max_iterations: int = 30
+                    ) -> tuple[np.ndarray, float, float]:
+    """Cached (per params object, turbine object, wind and settings: the designs ask for it many times)."""
+    key = (id(plant.params), id(turbine), float(wind), float(tol), int(max_iterations))
+    hit = _ORBIT_CACHE.get(key)
+    if hit is not None and hit[0] is plant.params and hit[1] is turbine:
+        return hit[2]
+    res = _solve_orbit(plant, turbine, wind, tol, max_iterations)
+    if len(_ORBIT_CACHE) >= 16:
+        _ORBIT_CACHE.pop(next(iter(_ORBIT_CACHE)))
+    _ORBIT_CACHE[key] = (plant.params, turbine, res)
+    return res
+
+
+def _solve_orbit(plant: Plant, turbine: Any, wind: float, tol: float, max_iterations: int
+                 ) -> tuple[np.ndarray, float, float]:
+    xb, u, w = _trim(plant, turbine, wind)
+    p = plant.params
+    z = jnp.asarray(np.concatenate([[w], xb[4:10], [u[0]]]))
+    r = np.full(8, np.inf)
+    for it in range(max_iterations):
+        z, r = _orbit_newton_step(p, jnp.float64(wind), jnp.float64(w), z)
+        if not np.all(np.isfinite(np.asarray(z))):
+            raise DesignError("periodic_trim: the Newton shooting for the periodic trim diverged")
+        if np.max(np.abs(np.asarray(r))) <= tol:
+            _log.debug("periodic trim: residual %.3g after %d Newton steps", float(np.max(np.abs(r))), it + 1)
+            break
+    else:
+        raise DesignError(f"periodic_trim: expected a periodic trim within {max_iterations} Newton steps, found a "
+                          f"residual of {np.max(np.abs(np.asarray(r))):.3g}")
+    _, traj = _orbit(p, jnp.float64(wind), z)
+    return np.asarray(traj), float(z[7]), w
 
 
 def _trim(plant: Plant, turbine: Any, wind: float) -> tuple[np.ndarray, np.ndarray, float]:
@@ -207,13 +346,36 @@ def _trim(plant: Plant, turbine: Any, wind: float) -> tuple[np.ndarray, np.ndarr
     return x[1:], np.full(3, beta), w
 
 
-def linear_periodic(plant: Plant, turbine: Any, wind: float, n_psi: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                                                   np.ndarray, float]:
-    """A(ψ_j) (n_psi, 10, 10), B(ψ_j) (n_psi, 10, 3) at ψ_j = 2πj/n_psi about the collective trim, plus the trim
-    state (10,), input (3,) and rotor speed [rad/s]."""
-    xbar, u, w = _trim(plant, turbine, wind)
+_INFLOWS = ("uniform", "sheared")
+
+
+def _check_inflow(inflow: str) -> str:
+    if inflow not in _INFLOWS:
+        raise ConfigError(f"inflow: expected one of {_INFLOWS}, found {inflow!r}")
+    return inflow
+
+
+def linear_periodic(plant: Plant, turbine: Any, wind: float, n_psi: int, inflow: str = "sheared"
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """A(ψ_j) (n_psi, 10, 10), B(ψ_j) (n_psi, 10, 3) at ψ_j = 2πj/n_psi, plus the regulation set point x̄_ref (10,),
+    the trim input u* (3,) [rad] and the rotor speed Ω [rad/s].
+
+    ``inflow="sheared"`` (the design model): Jacobians along the periodic trim x̄*(ψ), β* of :func:`periodic_trim`
+    in the model's sheared, shadowed inflow; x̄_ref is the azimuth mean of x̄*(ψ) (rated speed, β*, the mean flap
+    deflection), i.e. the constant load target the 1P part of the trim is to be regulated to.
+    ``inflow="uniform"`` (for comparison; the earlier design model): one constant trim, that of uniform wind V,
+    with the Jacobians evaluated there (the blade-local winds V_i(ψ) enter, the state does not vary with ψ).
+    """
+    _check_inflow(inflow)
     psis = _TWO_PI * np.arange(n_psi) / n_psi
-    A, B = _jac_psi(plant.params, jnp.asarray(xbar), jnp.asarray(u), jnp.float64(wind), jnp.asarray(psis))
+    if inflow == "uniform":
+        xbar, u, w = _trim(plant, turbine, wind)
+        X = np.repeat(xbar[None], n_psi, axis=0)
+    else:
+        X, beta, w = periodic_trim(plant, turbine, wind, n_psi)
+        u = np.full(3, beta)
+        xbar = _orbit_solution(plant, turbine, wind)[0].mean(0)
+    A, B = _jac_psi(plant.params, jnp.asarray(X), jnp.asarray(u), jnp.float64(wind), jnp.asarray(psis))
     return np.asarray(A), np.asarray(B), xbar, u, w
 
 
@@ -240,29 +402,32 @@ def _check_n(n_psi: int, name: str = "n_psi") -> int:
 
 
 def averaged_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
-                 n_psi: int = 72) -> IPCDesign:
-    """(c) One steady LQR on A, B averaged over a revolution (gain independent of ψ)."""
-    A, B, xb, u, w = linear_periodic(plant, turbine, wind, _check_n(n_psi))
+                 n_psi: int = 72, inflow: str = "sheared") -> IPCDesign:
+    """(c) One steady LQR on A, B averaged over a revolution (gain independent of ψ); ``inflow`` selects the design
+    model (:func:`linear_periodic`)."""
+    A, B, xb, u, w = linear_periodic(plant, turbine, wind, _check_n(n_psi), inflow)
     Q, R = _weights(plant, weights)
     res = lqr(A.mean(0), B.mean(0), Q, R)
-    return IPCDesign(np.repeat(res.K[None], n_psi, axis=0), xb, u, w, float(wind), "averaged", res.S[None])
+    return IPCDesign(np.repeat(res.K[None], n_psi, axis=0), xb, u, w, float(wind), "averaged", res.S[None],
+                     inflow=inflow)
 
 
 def collective_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
-                   n_psi: int = 72) -> IPCDesign:
+                   n_psi: int = 72, inflow: str = "sheared") -> IPCDesign:
     """Collective reference: an LQR with one pitch command for all blades on the averaged matrices."""
-    A, B, xb, u, w = linear_periodic(plant, turbine, wind, _check_n(n_psi))
+    A, B, xb, u, w = linear_periodic(plant, turbine, wind, _check_n(n_psi), inflow)
     Q, R = _weights(plant, weights)
     res = lqr(A.mean(0), B.mean(0) @ np.ones((3, 1)), Q, R[:1, :1] * 3.0)
     K = np.ones((3, 1)) @ res.K
-    return IPCDesign(np.repeat(K[None], n_psi, axis=0), xb, u, w, float(wind), "collective", res.S[None])
+    return IPCDesign(np.repeat(K[None], n_psi, axis=0), xb, u, w, float(wind), "collective", res.S[None],
+                     inflow=inflow)
 
 
 def sampled_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
-                n_samples: int = 12, n_psi: int = 72) -> IPCDesign:
+                n_samples: int = 12, n_psi: int = 72, inflow: str = "sheared") -> IPCDesign:
     """(b) Steady LQR at ``n_samples`` azimuths ψ_i, gains interpolated linearly (periodically) onto ``n_psi``."""
     _check_n(n_samples, "n_samples")
-    A, B, xb, u, w = linear_periodic(plant, turbine, wind, n_samples)
+    A, B, xb, u, w = linear_periodic(plant, turbine, wind, n_samples, inflow)
     Q, R = _weights(plant, weights)
     Ks, Ss = [], []
     for i in range(n_samples):
@@ -274,16 +439,18 @@ def sampled_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, f
     i0 = np.floor(s).astype(int) % n_samples
     a = (s - np.floor(s))[:, None, None]
     K = Ks[i0] * (1 - a) + Ks[(i0 + 1) % n_samples] * a
-    return IPCDesign(K, xb, u, w, float(wind), "sampled", np.array(Ss))
+    return IPCDesign(K, xb, u, w, float(wind), "sampled", np.array(Ss), inflow=inflow)
 
 
 def periodic_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
-                 n_psi: int = 72, substeps: int = 4, tol: float = 1e-8, max_revolutions: int = 200) -> IPCDesign:
+                 n_psi: int = 72, substeps: int = 4, tol: float = 1e-8, max_revolutions: int = 200,
+                 inflow: str = "sheared") -> IPCDesign:
     """(a) Integrate −Ṗ = AᵀP + PA − PBR⁻¹BᵀP + Q backward in time (ψ = Ω t) by RK4 until P(ψ) is periodic.
 
     Parameters
     ----------
     n_psi : azimuth samples of the gain table [-];  substeps : RK4 steps between samples [-]
+    inflow : design model, "sheared" (periodic trim) or "uniform" (:func:`linear_periodic`)
     tol : convergence on max|P(0) − P(0 one revolution later)| / max|P| [-];  max_revolutions : [-]
 
     Raises
@@ -292,7 +459,7 @@ def periodic_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, 
         No periodic solution within ``max_revolutions``.
     """
     n_fine = _check_n(n_psi) * 2 * substeps
-    A, B, xb, u, w = linear_periodic(plant, turbine, wind, n_fine)
+    A, B, xb, u, w = linear_periodic(plant, turbine, wind, n_fine, inflow)
     Q, R = _weights(plant, weights)
     Ri = np.linalg.inv(R)
     BRB = np.einsum("kij,jl,kml->kim", B, Ri, B)
@@ -301,7 +468,7 @@ def periodic_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, 
     def rhs(P, k):  # dP/d(−t)
         return A[k].T @ P + P @ A[k] - P @ BRB[k] @ P + Q
 
-    P = averaged_lqr(plant, turbine, wind, weights=weights, n_psi=4).P[0]
+    P = lqr(A.mean(0), B.mean(0), Q, R).S
     Ps = np.zeros((n_psi, 10, 10))
     revolutions = 0
     for _ in range(max_revolutions):
@@ -325,7 +492,7 @@ def periodic_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, 
                           f"found a change of {np.max(np.abs(P - P_start)) / np.max(np.abs(P)):.3g}")
     Bs = B[:: 2 * substeps]
     K = np.einsum("ij,kmj,kml->kil", Ri, Bs, Ps)
-    return IPCDesign(K, xb, u, w, float(wind), "periodic", Ps, revolutions)
+    return IPCDesign(K, xb, u, w, float(wind), "periodic", Ps, revolutions, inflow)
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -361,7 +528,7 @@ class PeriodicGainController:
         return params[2], jnp.zeros(())
 
     def step(self, params: Any, state: Any, measurement: Array, t: Array) -> tuple[Any, Array]:
-        K, xs, us, lim = params
+        K, xs, us, lim = (jnp.asarray(a) for a in params)  # the engine may pass them baked in as numpy constants
         n = K.shape[0]
         s = jnp.mod(measurement[0], _TWO_PI) * n / _TWO_PI
         i = jnp.floor(s).astype(jnp.int32) % n
@@ -423,7 +590,7 @@ def estimate_shear(result: Any, plant: Plant, turbine: Any, wind: float, t_from:
         raise DataError(f"t_from: expected at least one revolution of data after {t_from:g} s, found "
                         f"{(psi[-1] - psi[0]) if psi.size else 0.0:.3g} rad")
     A, B, xb, u, w = linear_periodic(replace(plant, params=replace(plant.params, shear=0.0, shear_h=0.0,
-                                                                      shadow=0.0)), turbine, wind, 4)
+                                                                      shadow=0.0)), turbine, wind, 4, "uniform")
     # one blade: states (q, q̇) driven by its wind (through the q̇ column, since V_eff = V − q̇) and its pitch
     Ab = A[0][np.ix_([4, 7], [4, 7])]
     g_v = -A[0][7, 7] - plant.params.flap_damping / plant.params.flap_mass  # ∂q̈/∂V = −∂q̈/∂q̇ (aero part)
@@ -442,10 +609,12 @@ def estimate_shear(result: Any, plant: Plant, turbine: Any, wind: float, t_from:
 
 
 def linear_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, x0: Any, *,
-                   weights: dict[str, float] | None = None, revolutions: int = 15, n_fine: int = 576) -> np.ndarray:
+                   weights: dict[str, float] | None = None, revolutions: int = 15, n_fine: int = 576,
+                   inflow: str | None = None) -> np.ndarray:
     """LQ cost ∫₀^{T_end} (x̄ᵀQx̄ + uᵀRu) dt of the linear periodic closed loop ẋ̄ = (A(ψ) − B(ψ)K(ψ)) x̄ from each
     initial deviation ``x0`` (n, 10) [SI], ψ = Ω t, with ``design``'s gain table interpolated as in
-    :class:`PeriodicGainController` (no saturation, no forcing) and the design weights Q, R.
+    :class:`PeriodicGainController` (no saturation, no forcing) and the design weights Q, R. A(ψ), B(ψ) are those
+    of ``inflow`` (default: the design's own model; pass the other to evaluate a design on it).
 
     This is the criterion the three cyclic designs minimise (for the periodic design its exact value is
     x̄₀ᵀP(0)x̄₀). Integrated by RK4 with step 2T/``n_fine`` (T one revolution) over ``revolutions`` revolutions.
@@ -466,7 +635,7 @@ def linear_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, x0: Any, *,
         raise ConfigError(f"n_fine: expected an even integer >= 8, found {n_fine!r}")
     if not (isinstance(revolutions, int) and revolutions >= 1):
         raise ConfigError(f"revolutions: expected an integer >= 1, found {revolutions!r}")
-    A, B, _, _, w = linear_periodic(plant, turbine, design.wind, n_fine)
+    A, B, _, _, w = linear_periodic(plant, turbine, design.wind, n_fine, design.inflow if inflow is None else inflow)
     Q, R = _weights(plant, weights)
     n = design.K.shape[0]
     s = np.arange(n_fine) * n / n_fine
@@ -493,17 +662,80 @@ def linear_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, x0: Any, *,
     return J
 
 
+def forced_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dict[str, float] | None = None,
+                   n_fine: int = 576) -> float:
+    """Mean LQ cost rate [1/s] of the periodic steady state of the *forced* linear problem: the linear model about the
+    periodic trim x̄*(ψ), β* in the sheared inflow (:func:`periodic_trim`), closed by ``design``'s law
+    u = u_d − K(ψ)(x̄ − x̄_d), with the cost (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*) about the constant set
+    point x̄_ref (the trim's azimuth mean). The 1P/3P part of the trim, x̄*(ψ) − x̄_ref, is the forcing: this is the
+    linear counterpart of the loads in the non-linear sheared-wind run, the criterion none of the Riccati designs
+    minimises (they minimise :func:`linear_lq_cost`). RK4 with step 2T/``n_fine``; the periodic state from the
+    monodromy matrix.
+
+    Raises
+    ------
+    ConfigError
+        ``n_fine`` not an even integer >= 8.
+    """
+    if not (isinstance(n_fine, int) and n_fine >= 8 and n_fine % 2 == 0):
+        raise ConfigError(f"n_fine: expected an even integer >= 8, found {n_fine!r}")
+    A, B, x_ref, u_ref, w = linear_periodic(plant, turbine, design.wind, n_fine, "sheared")
+    X = periodic_trim(plant, turbine, design.wind, n_fine)[0]
+    Q, R = _weights(plant, weights)
+    n = design.K.shape[0]
+    s = np.arange(n_fine) * n / n_fine
+    i0 = np.floor(s).astype(int) % n
+    a = (s - np.floor(s))[:, None, None]
+    K = design.K[i0] * (1 - a) + design.K[(i0 + 1) % n] * a
+    # δ = x̄ − x̄*(ψ): δ̇ = (A − BK) δ + B v(ψ),  v = u_d − β* − K (x̄* − x̄_d);  y = δ + x̄* − x̄_ref,  u − β* = v − Kδ
+    v = (design.u_trim - u_ref)[None] - np.einsum("kij,kj->ki", K, X - design.x_trim[None])
+    M = np.zeros((n_fine, 11, 11))  # augmented [δ; 1]
+    M[:, :10, :10] = A - np.einsum("kij,kjl->kil", B, K)
+    M[:, :10, 10] = np.einsum("kij,kj->ki", B, v)
+    h2 = 2.0 * (_TWO_PI / w) / n_fine
+
+    def sweep(z0, with_cost):
+        z, J = z0, 0.0
+        for k in range(0, n_fine, 2):
+            m, e = k + 1, (k + 2) % n_fine
+            zs = [z]
+            k1 = M[k] @ z
+            zs.append(z + 0.5 * h2 * k1)
+            k2 = M[m] @ zs[1]
+            zs.append(z + 0.5 * h2 * k2)
+            k3 = M[m] @ zs[2]
+            zs.append(z + h2 * k3)
+            k4 = M[e] @ zs[3]
+            if with_cost:
+                c = [_stage(zz, kk) for zz, kk in zip(zs, (k, m, m, e), strict=True)]
+                J += (h2 / 6.0) * (c[0] + 2 * c[1] + 2 * c[2] + c[3])
+            z = z + (h2 / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        return z, J
+
+    def _stage(z, k):
+        y = z[:10] + X[k] - x_ref
+        du = v[k] - K[k] @ z[:10]
+        return float(y @ Q @ y + du @ R @ du)
+
+    Phi, _ = sweep(np.eye(11), False)  # monodromy of the augmented system
+    d0 = np.linalg.solve(np.eye(10) - Phi[:10, :10], Phi[:10, 10])
+    _, J = sweep(np.concatenate([d0, [1.0]]), True)
+    return float(J / (_TWO_PI / w))
+
+
 def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, dt: float = 0.01,
                    weights: dict[str, float] | None = None, n_psi: int = 72, plant: Plant | None = None,
-                   n_initial: int = 8, seed: int = 0) -> dict[str, Any]:
-    """Collective vs cyclic (a) periodic, (b) sampled, (c) averaged LQR in steady sheared wind with tower shadow.
+                   n_initial: int = 8, seed: int = 0, inflow: str = "sheared") -> dict[str, Any]:
+    """Collective vs cyclic (a) periodic, (b) sampled, (c) averaged LQR in steady sheared wind with tower shadow,
+    all designed on the ``inflow`` model (:func:`linear_periodic`; the simulated plant is always the sheared one).
 
     Returns
     -------
     dict: ``metrics`` {method: blade_load_metrics over the second half of the non-linear run, plus ``lq_cost``:
     the mean of the design's quadratic criterion along that forced run (speed, root-moment and pitch deviations from
-    trim, normalised) [-], and ``linear_cost`` (n_initial,): :func:`linear_lq_cost` from ``n_initial`` seeded
-    initial deviations (normal, std 0.05 rad/s, 1°, 0.1 m, 0.2 m/s for speed, pitch, flap, flap rate) [-]},
+    trim, normalised) [-], ``linear_cost`` (n_initial,): :func:`linear_lq_cost` on the design's own model from
+    ``n_initial`` seeded initial deviations (normal, std 0.05 rad/s, 1°, 0.1 m, 0.2 m/s for speed, pitch, flap,
+    flap rate) [-], and ``forced_cost``: :func:`forced_lq_cost` (on the sheared linear model) [1/s]},
     ``results`` {method: SimResult},
     ``designs``, ``shear_true`` (V_s, V_c) [m/s], ``shear_estimate`` (from the collective run) [m/s] and
     ``initial_deviations`` (n_initial, 10) [SI].
@@ -511,10 +743,11 @@ def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, 
     from windcontrol.sim import simulate
 
     plant = plant or ipc_plant(turbine)
-    designs = {"collective": collective_lqr(plant, turbine, wind, weights=weights, n_psi=n_psi),
-               "periodic": periodic_lqr(plant, turbine, wind, weights=weights, n_psi=n_psi),
-               "sampled": sampled_lqr(plant, turbine, wind, weights=weights, n_psi=n_psi),
-               "averaged": averaged_lqr(plant, turbine, wind, weights=weights, n_psi=n_psi)}
+    kw = {"weights": weights, "n_psi": n_psi, "inflow": _check_inflow(inflow)}
+    designs = {"collective": collective_lqr(plant, turbine, wind, **kw),
+               "periodic": periodic_lqr(plant, turbine, wind, **kw),
+               "sampled": sampled_lqr(plant, turbine, wind, **kw),
+               "averaged": averaged_lqr(plant, turbine, wind, **kw)}
     results, metrics = {}, {}
     ctrls = {k: PeriodicGainController.from_design(d, plant, dt) for k, d in designs.items()}
     x0, u0 = ctrls["collective"].initial_plant_state(plant, wind)
@@ -536,6 +769,7 @@ def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, 
     X0 = np.random.default_rng(seed).normal(size=(n_initial, 10)) * scale
     for k, d in designs.items():
         metrics[k]["linear_cost"] = linear_lq_cost(d, plant, turbine, X0, weights=weights)
+        metrics[k]["forced_cost"] = forced_lq_cost(d, plant, turbine, weights=weights)
     _, vs, vc = wind_harmonics(plant, wind)
     est = estimate_shear(results["collective"], plant, turbine, wind, 0.5 * duration)
     return {"metrics": metrics, "results": results, "designs": designs, "shear_true": (vs, vc),

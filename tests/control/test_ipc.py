@@ -111,10 +111,10 @@ def test_sheared_design_model_jacobians(nrel5mw):
 def test_periodic_riccati_is_the_lifted_dare_solution(cyclic, nrel5mw):
     """(a) really is the periodic LQ solution of the sheared design model: P(0) from the backward Riccati
     integration equals the DARE solution of the lifted one-revolution problem (scipy). The lifting's
-    ZOH/rectangle discretisation is O(h): seen 0.25 % at 144 and 0.13 % at 288 steps, so 0.5 % at 144 steps (288
-    would double the test time: the DARE has 864 inputs); and the check discriminates: the averaged design's P is
-    0.8 % away, more than 2.5x further than the periodic one (seen 3.3x; the O(h) lifting error bounds the ratio
-    at this step)."""
+    ZOH/rectangle discretisation is O(h): seen 0.25 % at 144 (0.13 % at 288 steps without tilt), so 0.5 % at 144
+    steps (288 would double the test time: the DARE has 864 inputs); and the check discriminates: the averaged
+    design's P is 0.74 % away, more than 2.5x further than the periodic one (seen 2.9x with the default 5° tilt,
+    3.3x without; the O(h) lifting error bounds the ratio at this step)."""
     plant = ipc.ipc_plant(nrel5mw)
     P_lift = _lifted_periodic_riccati(plant, nrel5mw, 16.0, 144)
     d = cyclic["designs"]
@@ -129,8 +129,9 @@ def test_lq_cost_periodic_optimal_sampled_near_averaged_slightly_worse(cyclic, n
     """On the criterion the designs minimise (LQ cost of the linear periodic model about the sheared-inflow trim,
     from 8 seeded initial deviations): (a)'s simulated cost is x₀ᵀP(0)x₀ (RK4 + gain-table interpolation: 0.1 %
     tolerance); no other feedback law can do better (per sample, up to that 0.1 %) — including (a) designed on the
-    uniform-inflow model (seen +0.55 %); (b) is within 0.5 % of (a) in total (seen 0.07 %), (c) is worse by more
-    than 0.5 % and less than 10 % (seen 1.7 %), collective by more than 20 % (seen 45 %)."""
+    uniform-inflow model (seen +0.62 %); (b) is within 0.5 % of (a) in total (seen 0.06 %), (c) is worse by more
+    than 0.5 % and less than 10 % (seen 1.4 %), collective by more than 20 % (seen 43 %). Default plant: 5° rotor
+    up-tilt (without tilt: +0.55 %, 0.07 %, 1.7 %, 45 %)."""
     m, X0 = cyclic["metrics"], cyclic["initial_deviations"]
     P0 = cyclic["designs"]["periodic"].P[0]
     exact = np.einsum("ni,ij,nj->n", X0, P0, X0)
@@ -149,8 +150,8 @@ def test_lq_cost_periodic_optimal_sampled_near_averaged_slightly_worse(cyclic, n
 
 
 def test_periodic_and_sampled_give_near_identical_loads(cyclic):
-    """Non-linear run in sheared wind with tower shadow: (a) and (b) within 1 % in 1P p2p (seen 0.05 %) and in the
-    forced-run LQ cost."""
+    """Non-linear run in sheared wind with tower shadow and 5° up-tilt: (a) and (b) within 1 % in 1P p2p (seen
+    0.03 %; 0.05 % without tilt) and in the forced-run LQ cost."""
     m = cyclic["metrics"]
     a, b = m["periodic"]["p2p_1p"], m["sampled"]["p2p_1p"]
     assert abs(a - b) / a < 0.01
@@ -158,8 +159,8 @@ def test_periodic_and_sampled_give_near_identical_loads(cyclic):
 
 
 def test_cyclic_reduces_1p_peak_to_peak_at_higher_duty(cyclic):
-    """All three cyclic designs more than halve the 1P root-moment p2p of the collective LQR (seen 0.39x) at more
-    than twice its pitch duty (seen 2.9x)."""
+    """All three cyclic designs more than halve the 1P root-moment p2p of the collective LQR (seen 0.39x, with and
+    without tilt) at more than twice its pitch duty (seen 2.9x)."""
     m = cyclic["metrics"]
     col = m["collective"]
     for k in ("periodic", "sampled", "averaged"):
@@ -169,15 +170,17 @@ def test_cyclic_reduces_1p_peak_to_peak_at_higher_duty(cyclic):
 
 
 def test_averaged_vs_periodic_on_forced_loads(cyclic):
-    """The source found (c) slightly worse in loads. Even on the sheared-inflow design model (linearised about the
+    """The source found (c) slightly worse in loads, in steady wind with shear, tower shadow and rotor up-tilt.
+    With all of these (5° tilt in plant and design model, the sheared-inflow design model linearised about the
     periodic trim) the 1P part of the trim is a deterministic forcing that none of the Riccati designs minimises:
-    (c) comes out 0.6 % *lower* in 1P p2p than (a) at 0.3 % more pitch duty (was 2.0 % lower on the uniform-inflow
-    model; reported in the issue). Pinned: within 2 % of (a), while the gains do differ (> 3 % of the largest gain;
-    seen 6.0 %). The forced *linear* criterion (periodic steady state of the linear model about the trim,
-    :func:`ipc.forced_lq_cost`) is an independent computation of the same effect: it ranks (a)/(c) like the
-    non-linear run's forced cost (same sign of the difference, both seen −0.7 %/−0.9 %) and the collective law
-    more than 3x worse than any cyclic one (seen 5.7x), so the ordering is a property of the linear problem, not a
-    non-linear artefact."""
+    (c) comes out 0.57 % *lower* in 1P p2p than (a) at 0.26 % more pitch duty (0.6 % / 0.3 % without tilt, 0.5 %
+    lower with tilt and no horizontal shear, 2.5 % lower on the uniform-inflow design model with tilt; reported in
+    the issue — tilt does not reverse the ordering, so it is not asserted). Pinned: within 2 % of (a), while the
+    gains do differ (> 3 % of the largest gain; seen 5.6 %). The forced *linear* criterion (periodic steady state
+    of the linear model about the trim, :func:`ipc.forced_lq_cost`) is an independent computation of the same
+    effect: it ranks (a)/(c) like the non-linear run's forced cost (same sign of the difference, seen −0.6 %/−0.9
+    %) and the collective law more than 3x worse than any cyclic one (seen 5.7x), so the ordering is a property
+    of the linear problem, not a non-linear artefact."""
     m = cyclic["metrics"]
     a, c = m["periodic"]["p2p_1p"], m["averaged"]["p2p_1p"]
     assert abs(c - a) / a < 0.02
@@ -192,7 +195,9 @@ def test_averaged_vs_periodic_on_forced_loads(cyclic):
 def test_rotor_as_sensor_recovers_shear(cyclic):
     """V_s (horizontal) and V_c (vertical) from the blade-root moments of the collective run, against the 1P
     Fourier coefficients of the model's blade-local wind (shear + tower shadow); 10 % tolerance: the estimator uses
-    the linearised single-blade flap response, the plant is non-linear and sees 2P/3P from the shadow."""
+    the linearised single-blade flap response, the plant is non-linear and sees 2P/3P from the shadow. With the
+    default 5° tilt the estimator removes the known tilt 1P (seen V_s 2.3 % high, V_c 0.1 % low; without that
+    correction V_s comes out 23 % low)."""
     vs, vc = cyclic["shear_true"]
     es, ec = cyclic["shear_estimate"]
     assert vs > 0.2 and vc > 1.0
@@ -200,9 +205,60 @@ def test_rotor_as_sensor_recovers_shear(cyclic):
     assert ec == pytest.approx(vc, rel=0.1)
 
 
+def _rhs_reference(plant, x, u, v, tilt, old_formula=False):
+    """Independent numpy right-hand side of the individual-pitch model from the documented equations (the turbine's
+    cp/ct table is the only shared piece). ``old_formula``: the untilted model as it was before rotor up-tilt
+    (V_i = U_i − q̇_i, λ_i = ωR/V_i, blade height H + r_c cos ψ_i)."""
+    p = plant.params
+    psi = x[0] + 2 * np.pi * np.arange(3) / 3
+    ct_, st_ = (1.0, 0.0) if old_formula else (math.cos(tilt), math.sin(tilt))
+    z = (p.hub_height + p.r_c * ct_ * np.cos(psi)) / p.hub_height
+    dpsi = (psi - np.pi + np.pi) % (2 * np.pi) - np.pi
+    U = v * (z**p.shear + p.shear_h * p.r_c * np.sin(psi) / p.radius) * (1 - p.shadow * np.exp(-(dpsi /
+                                                                                               p.shadow_width) ** 2))
+    Vn = U * ct_ - x[8:11]
+    lam = x[1] * p.radius / Vn if old_formula else (x[1] * p.r_c + U * st_ * np.sin(psi)) * p.radius / (p.r_c * Vn)
+    cp = np.array([float(p.cp_model.cp(jnp.float64(lam[i]), jnp.float64(x[2 + i]))) for i in range(3)])
+    ct = np.array([float(p.cp_model.ct(jnp.float64(lam[i]), jnp.float64(x[2 + i]))) for i in range(3)])
+    Q = 0.5 * p.rho * np.pi * p.radius**3 * cp / lam * Vn**2 / 3
+    F = 0.5 * p.rho * np.pi * p.radius**2 * ct * Vn**2 / 3
+    return np.concatenate([[x[1], (Q.sum() - p.torque_gen) / p.inertia], (u - x[2:5]) / p.pitch_tau, x[8:11],
+                           (F - p.flap_damping * x[8:11] - p.flap_stiffness * x[5:8]) / p.flap_mass])
+
+
+def test_tilt_right_hand_side(nrel5mw):
+    """Rotor up-tilt in the model's right-hand side, one evaluation each (no simulation): ``tilt=0`` reproduces the
+    untilted model's equations (old formula, reimplemented in numpy; 1e-12 relative: only round-off of the
+    reordered λ), the default tilt is 5° (the NREL 5-MW file has no shaft tilt), and with it the derivatives follow
+    λ_i = (ω r_c + U_i sin θ_t sin ψ_i) R/(r_c V_n,i), V_n,i = U_i cos θ_t − q̇_i (1e-12). Discriminating: at ψ
+    = 0.4 rad the tilted and untilted flap accelerations differ by > 1 % of the larger (the in-plane wind 1.4 m/s
+    against ω r_c ≈ 56 m/s changes λ by ~2 %), and the advancing blade (ψ_i = π/2) differs from the retreating one
+    (3π/2) in thrust with the sign of ∂c_T/∂λ of the table (tilt alone, no shear or shadow)."""
+    plant0 = ipc.ipc_plant(nrel5mw, tilt=0.0)
+    plant5 = ipc.ipc_plant(nrel5mw)
+    assert plant5.params.tilt == pytest.approx(math.radians(5.0), rel=1e-15)
+    x = np.array([0.4, 1.25, 0.21, 0.23, 0.22, 0.9, 0.7, 0.8, 0.1, -0.2, 0.05])
+    u = np.array([0.2, 0.24, 0.22])
+    f0 = np.asarray(plant0.derivatives_fn(jnp.asarray(x), jnp.asarray(u), jnp.asarray([16.0]), plant0.params))
+    f5 = np.asarray(plant5.derivatives_fn(jnp.asarray(x), jnp.asarray(u), jnp.asarray([16.0]), plant5.params))
+    np.testing.assert_allclose(f0, _rhs_reference(plant0, x, u, 16.0, 0.0, old_formula=True), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(f5, _rhs_reference(plant5, x, u, 16.0, math.radians(5.0)), rtol=1e-12, atol=0)
+    assert np.all(np.abs(f5[8:] - f0[8:]) > 0.01 * np.maximum(np.abs(f5[8:]), np.abs(f0[8:])))
+    # advancing vs retreating: blade 1 at ψ = π/2, then at 3π/2 (its flap acceleration is entry 8). The advancing
+    # blade has the larger λ; its thrust is larger where c_T rises with λ (fine pitch 0) and smaller where it falls
+    # (β = 0.22 rad, near the 16 m/s trim: c_T(λ) falls there in the NREL table, 0.199 -> 0.176 from λ 4.5 to 5)
+    flat = ipc.ipc_plant(nrel5mw, shear=0.0, shear_h=0.0, shadow=0.0)
+    for beta, sign in ((0.0, 1.0), (0.22, -1.0)):
+        xs = np.array([0.0, 1.25, *[beta] * 3, *[0.8] * 3, *[0.0] * 3])
+        acc = [float(flat.derivatives_fn(jnp.asarray(np.concatenate([[ps], xs[1:]])), jnp.asarray(np.full(3, beta)),
+                                         jnp.asarray([16.0]), flat.params)[8]) for ps in (0.5 * np.pi, 1.5 * np.pi)]
+        assert sign * (acc[0] - acc[1]) > 0
+
+
 def test_uniform_wind_periodic_equals_averaged(nrel5mw):
-    """Without shear and shadow the model is azimuth-invariant: the periodic Riccati solution is the steady one."""
-    plant = ipc.ipc_plant(nrel5mw, shear=0.0, shear_h=0.0, shadow=0.0)
+    """Without shear, shadow and tilt the model is azimuth-invariant: the periodic Riccati solution is the steady
+    one."""
+    plant = ipc.ipc_plant(nrel5mw, shear=0.0, shear_h=0.0, shadow=0.0, tilt=0.0)
     a = ipc.periodic_lqr(plant, nrel5mw, 16.0, n_psi=8)
     c = ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8)
     np.testing.assert_allclose(a.K, c.K, rtol=1e-5, atol=1e-8 * np.abs(c.K).max())
@@ -216,6 +272,8 @@ def test_uniform_wind_periodic_equals_averaged(nrel5mw):
 def test_ipc_errors(nrel5mw):
     with pytest.raises(ConfigError, match="shear"):
         ipc.ipc_plant(nrel5mw, shear=float("nan"))
+    with pytest.raises(ConfigError, match="tilt"):
+        ipc.ipc_plant(nrel5mw, tilt=2.0)
     with pytest.raises(ConfigError, match="flap_mass"):
         ipc.ipc_plant(nrel5mw, flap_mass=0.0)
     plant = ipc.ipc_plant(nrel5mw)

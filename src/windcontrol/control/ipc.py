@@ -7,14 +7,30 @@ States ``x = [azimuth ψ, ω, β_1..3, q_1..3, q̇_1..3]``: rigid drive train wi
 rated torque), first-order pitch actuators ``β̇_i = (β_ci − β_i)/τ_β`` with τ_β = 2ζ/ω_β of the turbine's actuator, one
 flap mode per blade ``m_f q̈_i + c_f q̇_i + k_f q_i = F_i`` (q_i the flap deflection at the aerodynamic centre r_c,
 frequency ``flap_frequency``, modal mass ``flap_mass``). Blade i sits at ψ_i = ψ + 2π(i−1)/3 (ψ = 0: blade 1 up).
-Local wind at r_c (power-law vertical shear α, linear horizontal shear κ, Gaussian tower-shadow dip below the hub)::
+Local (horizontal) free-stream wind at r_c (power-law vertical shear α, linear horizontal shear κ, Gaussian
+tower-shadow dip below the hub)::
 
-    V_i = V [((H + r_c cos ψ_i)/H)^α + κ r_c sin ψ_i / R] · (1 − s exp(−(wrap(ψ_i − π)/w)²)) − q̇_i
+    U_i = V [((H + r_c cos θ_t cos ψ_i)/H)^α + κ r_c sin ψ_i / R] · (1 − s exp(−(wrap(ψ_i − π)/w)²))
+
+Rotor up-tilt (shaft tilt θ_t, ``tilt``; the hub raised, the rotor plane leaning back): U_i splits into the
+out-of-plane component U_i cos θ_t and the in-plane component U_i sin θ_t, which points up along the rotor plane.
+ψ is counted in the direction of rotation from blade up, so a blade at ψ_i moves along (cos ψ_i, −sin ψ_i) in
+(side, up) coordinates and the upward in-plane wind adds U_i sin θ_t sin ψ_i to its tangential relative speed
+(advancing blade going down at ψ_i = π/2, retreating going up at 3π/2). With the single-station collapse::
+
+    V_n,i = U_i cos θ_t − q̇_i,    λ_i = (ω r_c + U_i sin θ_t sin ψ_i) R / (r_c V_n,i)
+
+so each blade's tip-speed ratio and inflow vary as 1P. ``tilt = 0`` is the untilted model exactly (V_n,i = U_i −
+q̇_i, λ_i = ωR/V_n,i). The default θ_t is the turbine file's shaft tilt where it has one (an attribute
+``shaft_tilt`` [rad] of the rotor section) and otherwise 5° (the NREL 5-MW's shaft tilt; the current turbine
+files carry none).
 
 Per-blade aerodynamics: each blade carries one third of the rotor's thrust and torque evaluated with the turbine's
-cp/ct table at its own wind and pitch (blade-element momentum collapsed onto one station): ``F_i = ⅓ ½ρπR² c_T(λ_i,
-β_i) V_i²``, ``Q_i = ⅓ ½ρπR³ c_P(λ_i, β_i)/λ_i V_i²``, λ_i = ωR/V_i. Out-of-plane blade-root moment
-``M_i = r_c k_f q_i`` [N m]. Gravity, tilt, edgewise and tower motion are left out.
+cp/ct table at its own inflow, tip-speed ratio and pitch (blade-element momentum collapsed onto one station):
+``F_i = ⅓ ½ρπR² c_T(λ_i, β_i) V_n,i²`` (along the shaft), ``Q_i = ⅓ ½ρπR³ c_P(λ_i, β_i)/λ_i V_n,i²``.
+Out-of-plane blade-root moment ``M_i = r_c k_f q_i`` [N m]; the output ``wind_blade_i`` is the out-of-plane local
+wind U_i cos θ_t. Gravity, edgewise and tower motion and the tilt's effect on the tower shadow (blade-tower
+clearance) are left out.
 
 Design model (:func:`linear_periodic`, ``inflow``)
 --------------------------------------------------
@@ -26,8 +42,8 @@ content) whose azimuth-mean speed is rated; A(ψ_j) = ∂f̄/∂x̄ at (ψ_j, x�
 actuator's 1/τ_β and constant in either model: the azimuth-dependent pitch sensitivities are A's pitch columns.
 The regulation set point x̄_ref is the trim's azimuth mean (rated speed, β*, the mean flap deflection): the 1P/3P
 part of the trim, x̄*(ψ) − x̄_ref, is what cyclic pitch is to remove. ``inflow="uniform"`` (kept for comparison; the
-earlier design model): one constant trim, that of uniform wind V (q̇* = 0, the uniform-wind β*), with the
-Jacobians taken there at the blade-local winds V_i(ψ).
+earlier design model): one constant trim, that of uniform, untilted wind V (q̇* = 0, the uniform-wind β*), with
+the Jacobians taken there at the blade-local winds V_i(ψ) and the model's tilt.
 
 Gains (u = u* − K(ψ)(x̄ − x̄_ref), x̄ = x without ψ): (a) :func:`periodic_lqr` integrates the Riccati
 differential equation backward over revolutions until its solution is periodic; (b) :func:`sampled_lqr` solves the
@@ -46,12 +62,15 @@ f̄(ψ, x̄*, u*) ≠ 0 — and that forcing is in neither criterion: the Riccat
 optimum would add a periodic feed-forward from the periodic costate of the forced problem, which the source's
 (a)/(b)/(c) do not have). :func:`forced_lq_cost` evaluates the forced problem on the linear sheared model (periodic
 steady state), the linear counterpart of the non-linear run of :func:`compare_cyclic`. NREL 5-MW at 16 m/s, 30 s
-run: on the sheared design model A(ψ) varies by ~3 % of its largest entry (uniform: ~4 %; the trim's flap rate
-partly cancels the wind's 1P in the blade's relative wind), (b) is 0.07 % and (c) 1.7 % worse than (a) on the LQ
-criterion, collective 45 %; in the non-linear run (a) ≈ (b), all cyclic designs cut the 1P root-moment p2p to
-~0.4× collective at ~2.9× the pitch duty, and (c) is still 0.6 % *lower* in 1P p2p than (a) (2.0 % on the uniform
-model) — and also lower on the linear forced criterion, so this ordering is a property of the forced linear
-problem the designs do not solve, not a non-linear artefact (the source found (c) slightly worse).
+run, with the source's conditions (steady wind, shear, tower shadow, 5° rotor up-tilt; plant and design model
+both tilted): on the sheared design model A(ψ) varies by ~5 % of its largest entry (~3 % without tilt), (b) is
+0.06 % and (c) 1.4 % worse than (a) on the LQ criterion, collective 43 %; in the non-linear run (a) ≈ (b), all
+cyclic designs cut the 1P root-moment p2p to ~0.39× collective at ~2.9× the pitch duty, and (c) is still 0.6 %
+*lower* in 1P p2p than (a) (the same without tilt, and without horizontal shear) — and also lower on the linear
+forced criterion, so this ordering is a property of the forced linear problem the designs do not solve, not a
+non-linear artefact (the source found (c) slightly worse). At the 16 m/s trim pitch (~11.6°) the table's c_T
+falls with λ, so the tilted rotor's advancing blade (ψ_i = π/2) carries *less* thrust: the tilt's 1P partly
+offsets that of the horizontal shear κ > 0 (collective 1P p2p 4.18 MN m with tilt, 4.29 without).
 :func:`estimate_shear` reconstructs V_s, V_c of V(t, ψ) = V_0 + V_s sin ψ + V_c cos ψ from the blade-root moments.
 """
 
@@ -73,7 +92,8 @@ from windcontrol.models.plant import Plant
 
 __all__ = ["IPCParams", "ipc_plant", "IPCDesign", "PeriodicGainController", "linear_periodic", "periodic_lqr",
            "sampled_lqr", "averaged_lqr", "collective_lqr", "blade_load_metrics", "estimate_shear",
-           "wind_harmonics", "linear_lq_cost", "forced_lq_cost", "compare_cyclic", "periodic_trim", "IPC_WEIGHTS"]
+           "wind_harmonics", "linear_lq_cost", "forced_lq_cost", "compare_cyclic", "periodic_trim", "IPC_WEIGHTS",
+           "DEFAULT_TILT"]
 
 Array = jax.Array
 _log = logging.getLogger(__name__)
@@ -93,7 +113,7 @@ class IPCParams:
     cp_model; radius R [m]; rho [kg/m³]; inertia J_t + J_g [kg m²]; torque_gen constant generator torque [N m]
     (low-speed side); pitch_tau [s]; pitch_min, pitch_max [rad]; flap_mass [kg]; flap_stiffness [N/m]; flap_damping
     [N s/m]; r_c aerodynamic centre [m]; hub_height H [m]; shear α [-]; shear_h κ [-]; shadow depth s [-];
-    shadow_width w [rad].
+    shadow_width w [rad]; tilt θ_t shaft up-tilt [rad].
     """
 
     cp_model: Any
@@ -113,13 +133,16 @@ class IPCParams:
     shear_h: float
     shadow: float
     shadow_width: float
+    tilt: float = 0.0
 
 
 jax.tree_util.register_dataclass(IPCParams, data_fields=list(IPCParams.__dataclass_fields__), meta_fields=[])
 
 
 def _blade_wind(psi_i: Array, v: Array, p: IPCParams) -> Array:
-    z = (p.hub_height + p.r_c * jnp.cos(psi_i)) / p.hub_height
+    """The local horizontal free-stream wind U_i at the blade's aerodynamic centre [m/s] (before the tilt
+    projection)."""
+    z = (p.hub_height + p.r_c * jnp.cos(p.tilt) * jnp.cos(psi_i)) / p.hub_height
     dpsi = jnp.mod(psi_i - math.pi + math.pi, _TWO_PI) - math.pi
     shadow = 1.0 - p.shadow * jnp.exp(-((dpsi / p.shadow_width) ** 2))
     return v * (z**p.shear + p.shear_h * p.r_c * jnp.sin(psi_i) / p.radius) * shadow
@@ -127,8 +150,9 @@ def _blade_wind(psi_i: Array, v: Array, p: IPCParams) -> Array:
 
 def _loads(x: Array, v: Array, p: IPCParams) -> tuple[Array, Array, Array]:
     psi_i = x[0] + jnp.array([0.0, _TWO_PI / 3, 2 * _TWO_PI / 3])
-    vi = _blade_wind(psi_i, v, p) - x[8:11]
-    lam = x[1] * p.radius / vi
+    ui = _blade_wind(psi_i, v, p)
+    vi = ui * jnp.cos(p.tilt) - x[8:11]
+    lam = (x[1] + ui * jnp.sin(p.tilt) * jnp.sin(psi_i) / p.r_c) * p.radius / vi  # bit-exact old λ at tilt 0
     beta = x[2:5]
     cp = jax.vmap(p.cp_model.cp)(lam, beta)
     ct = jax.vmap(p.cp_model.ct)(lam, beta)
@@ -150,9 +174,19 @@ def _ipc_h(x, u, d, p: IPCParams):
     return jnp.concatenate([x[1:2], p.r_c * p.flap_stiffness * x[5:8], vi + x[8:11]])
 
 
+DEFAULT_TILT = math.radians(5.0)  # NREL 5-MW shaft tilt (Jonkman et al. 2009) [rad]
+
+
+def _turbine_tilt(turbine: Any) -> float:
+    """The turbine file's shaft tilt [rad] (``spec.rotor.shaft_tilt``) where it has one, else :data:`DEFAULT_TILT`."""
+    rotor = getattr(getattr(turbine, "spec", None), "rotor", None)
+    t = getattr(rotor, "shaft_tilt", None)
+    return DEFAULT_TILT if t is None else float(t)
+
+
 def ipc_plant(turbine: Any, *, shear: float = 0.2, shear_h: float = 0.05, shadow: float = 0.1,
               shadow_width: float = 0.25, flap_frequency: float = 2 * math.pi * 0.7, flap_mass: float = 4000.0,
-              flap_zeta: float = 0.005, r_c_ratio: float = 0.7) -> Plant:
+              flap_zeta: float = 0.005, r_c_ratio: float = 0.7, tilt: float | None = None) -> Plant:
     """The individual-pitch model of ``turbine`` (see the module docstring) as a :class:`Plant`.
 
     Parameters
@@ -162,6 +196,8 @@ def ipc_plant(turbine: Any, *, shear: float = 0.2, shear_h: float = 0.05, shadow
     shadow : tower-shadow depth [-];  shadow_width : its azimuthal half-width [rad]
     flap_frequency : first flap frequency [rad/s];  flap_mass : its modal mass [kg];  flap_zeta : structural damping
     r_c_ratio : aerodynamic centre / radius [-]
+    tilt : shaft up-tilt θ_t [rad]; None: the turbine's ``shaft_tilt`` where its rotor section has one, else
+        :data:`DEFAULT_TILT` (5°, NREL 5-MW); 0 gives the untilted model
 
     Raises
     ------
@@ -178,12 +214,16 @@ def ipc_plant(turbine: Any, *, shear: float = 0.2, shear_h: float = 0.05, shadow
     if not math.isfinite(shear_h) or shadow >= 1.0 or r_c_ratio > 1.0:
         raise ConfigError(f"shear_h/shadow/r_c_ratio: expected finite κ, depth < 1 and r_c ≤ R, found "
                           f"{shear_h!r}/{shadow!r}/{r_c_ratio!r}")
+    if tilt is None:
+        tilt = _turbine_tilt(turbine)
+    if not (isinstance(tilt, int | float) and math.isfinite(tilt) and abs(tilt) < 0.5 * math.pi):
+        raise ConfigError(f"tilt: expected a finite shaft tilt with |tilt| < π/2 [rad], found {tilt!r}")
     tp = turbine.params
     k = flap_mass * flap_frequency**2
     p = IPCParams(tp.cp_model, tp.radius, tp.rho, tp.J_t + tp.J_g, turbine.rated_torque,
                   2 * tp.pitch_zeta / tp.pitch_omega, tp.pitch_min, tp.pitch_max, flap_mass, k,
                   2 * flap_zeta * math.sqrt(k * flap_mass), r_c_ratio * tp.radius, turbine.hub_height, shear, shear_h,
-                  shadow, shadow_width)
+                  shadow, shadow_width, float(tilt))
     su = ("rad", "rad/s", "rad", "rad", "rad", "m", "m", "m", "m/s", "m/s", "m/s")
     return Plant(f"{turbine.name}/ipc", p, _ipc_f, _ipc_h, _STATES, _INPUTS, ("wind",), _OUTPUTS, su,
                  ("rad",) * 3, ("m/s",), ("rad/s", "N m", "N m", "N m", "m/s", "m/s", "m/s"))
@@ -338,7 +378,7 @@ def _trim(plant: Plant, turbine: Any, wind: float) -> tuple[np.ndarray, np.ndarr
                           f"(region {sch.region[0]})")
     w, beta = float(sch.omega_r[0]), float(sch.pitch[0])
     p = plant.params
-    uniform = replace(p, shear=0.0, shear_h=0.0, shadow=0.0)
+    uniform = replace(p, shear=0.0, shear_h=0.0, shadow=0.0, tilt=0.0)
     x = np.zeros(11)
     x[1], x[2:5] = w, beta
     _, f, _ = _loads(jnp.asarray(x), jnp.float64(wind), uniform)
@@ -363,8 +403,9 @@ def linear_periodic(plant: Plant, turbine: Any, wind: float, n_psi: int, inflow:
     ``inflow="sheared"`` (the design model): Jacobians along the periodic trim x̄*(ψ), β* of :func:`periodic_trim`
     in the model's sheared, shadowed inflow; x̄_ref is the azimuth mean of x̄*(ψ) (rated speed, β*, the mean flap
     deflection), i.e. the constant load target the 1P part of the trim is to be regulated to.
-    ``inflow="uniform"`` (for comparison; the earlier design model): one constant trim, that of uniform wind V,
-    with the Jacobians evaluated there (the blade-local winds V_i(ψ) enter, the state does not vary with ψ).
+    ``inflow="uniform"`` (for comparison; the earlier design model): one constant trim, that of uniform, untilted
+    wind V, with the Jacobians evaluated there (the blade-local winds V_i(ψ) and the tilt enter, the state does not
+    vary with ψ). The periodic trim includes the tilt.
     """
     _check_inflow(inflow)
     psis = _TWO_PI * np.arange(n_psi) / n_psi
@@ -577,7 +618,9 @@ def estimate_shear(result: Any, plant: Plant, turbine: Any, wind: float, t_from:
     The multi-blade (Coleman) transform of the root moments, ``(2/3) Σ_i M_i e^{−jψ_i}``, averaged over ``t ≥
     t_from``, is the 1P phasor of the moment response; removing the measured pitch's contribution and dividing by
     the frequency response G(jΩ) of one blade's linearised flap dynamics from its local wind to its root moment
-    (with aerodynamic damping, from ``jax.jacfwd`` of the model) gives the wind phasor ``V_c − j V_s``.
+    (with aerodynamic damping, from ``jax.jacfwd`` of the model) gives the wind phasor ``V_c − j V_s``. With rotor
+    up-tilt the known 1P of the tangential speed (U_0 sin θ_t sin ψ_i, U_0 the mean local wind) is removed first
+    through the linearised ∂q̈/∂(ω r_c), and the out-of-plane phasor is divided by cos θ_t.
 
     Raises
     ------
@@ -590,7 +633,8 @@ def estimate_shear(result: Any, plant: Plant, turbine: Any, wind: float, t_from:
         raise DataError(f"t_from: expected at least one revolution of data after {t_from:g} s, found "
                         f"{(psi[-1] - psi[0]) if psi.size else 0.0:.3g} rad")
     A, B, xb, u, w = linear_periodic(replace(plant, params=replace(plant.params, shear=0.0, shear_h=0.0,
-                                                                      shadow=0.0)), turbine, wind, 4, "uniform")
+                                                                      shadow=0.0, tilt=0.0)), turbine, wind, 4,
+                                     "uniform")
     # one blade: states (q, q̇) driven by its wind (through the q̇ column, since V_eff = V − q̇) and its pitch
     Ab = A[0][np.ix_([4, 7], [4, 7])]
     g_v = -A[0][7, 7] - plant.params.flap_damping / plant.params.flap_mass  # ∂q̈/∂V = −∂q̈/∂q̇ (aero part)
@@ -604,7 +648,12 @@ def estimate_shear(result: Any, plant: Plant, turbine: Any, wind: float, t_from:
         phasor_b += np.mean(np.asarray(result[f"pitch_{i + 1}"])[sel] * e)
     phasor_m *= 2.0 / 3.0
     phasor_b *= 2.0 / 3.0
-    v_ph = (phasor_m / H - g_b * phasor_b) / g_v
+    # known rotor up-tilt: the in-plane wind U_0 sin θ_t sin ψ_i adds to the tangential speed ω r_c (phasor
+    # −j U_0 sin θ_t), acting through ∂q̈/∂(ω r_c); the rest is the out-of-plane wind U cos θ_t
+    tilt = plant.params.tilt
+    g_t = A[0][7, 0] / plant.params.r_c
+    tilt_ph = -1j * wind_harmonics(plant, wind)[0] * math.sin(tilt) if tilt != 0.0 else 0.0
+    v_ph = (phasor_m / H - g_b * phasor_b - g_t * tilt_ph) / g_v / math.cos(tilt)
     return float(-v_ph.imag), float(v_ph.real)
 
 
@@ -726,8 +775,9 @@ def forced_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, *, weights: di
 def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, dt: float = 0.01,
                    weights: dict[str, float] | None = None, n_psi: int = 72, plant: Plant | None = None,
                    n_initial: int = 8, seed: int = 0, inflow: str = "sheared") -> dict[str, Any]:
-    """Collective vs cyclic (a) periodic, (b) sampled, (c) averaged LQR in steady sheared wind with tower shadow,
-    all designed on the ``inflow`` model (:func:`linear_periodic`; the simulated plant is always the sheared one).
+    """Collective vs cyclic (a) periodic, (b) sampled, (c) averaged LQR in steady sheared wind with tower shadow
+    and rotor up-tilt (``plant``'s; default :func:`ipc_plant` with the turbine's or 5° tilt), all designed on the
+    ``inflow`` model (:func:`linear_periodic`; the simulated plant is always the sheared one).
 
     Returns
     -------

@@ -7,7 +7,10 @@ Prints:
   (all 29 signals at 10 Hz) and with lean logging (3 signals at 1 Hz);
 * scenario-steps per second of a batch of 1000 seeds (NTM class B, 12 m/s, sensor noise per seed) under vmap,
   per CPU-second and per wall-second;
-* the stepping driver (Python controller loop) for comparison.
+* the stepping driver (Python controller loop) for comparison;
+* interleaved (same process, alternating, ``--repeat`` rounds; min and median) the compiled 600 s lean run with the
+  shared plant and controller parameters compiled in as constants (what ``simulate`` does) against the same loop
+  with them as run-time arguments (the engine before 2026-12-13), and their largest difference.
 
 Run: ``.venv/bin/python benchmarks/bench_sim.py [--seeds 1000] [--chunk 250]``. CPU times are process times
 (all threads); on a shared machine wall times include waiting for the CPU.
@@ -18,6 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import statistics
 import time
 from collections.abc import Callable
 
@@ -29,6 +33,7 @@ from windcontrol.control.baseline import baseline_controller
 from windcontrol.models import wind as W
 from windcontrol.models.turbine import load_turbine
 from windcontrol.sim import ActuatorLimits, Sensor, simulate, simulate_batch, simulate_stepping
+from windcontrol.sim import engine as E
 
 MEAN, DURATION, DT = 12.0, 600.0, 0.01
 LEAN = ["omega_r", "pitch", "power"]
@@ -43,6 +48,35 @@ def best(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
         walls.append(time.perf_counter() - w0)
         cpus.append(time.process_time() - c0)
     return min(walls), min(cpus)
+
+
+def interleaved(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, tuple[float, float]]:
+    """(min, median) wall time [s] of each function, called alternately ``repeat`` times (fair on a shared
+    machine: every variant sees the same load)."""
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            w0 = time.perf_counter()
+            jax.block_until_ready(fn())
+            times[k].append(time.perf_counter() - w0)
+    return {k: (min(v), statistics.median(v)) for k, v in times.items()}
+
+
+def baked_vs_runtime(plant, ctrl, wind, x0, u0, act, repeat: int) -> None:
+    """Interleaved: loop with the shared parameters compiled in vs as run-time arguments (lean logging)."""
+    prep = E._prepare(plant, ctrl, wind, duration=DURATION, dt_plant=DT, x0=x0, u0=u0, sensors=None, actuators=act,
+                      log=LEAN, decimation=100, seed=0, controller_params=None, metadata=None)
+    baked = E._Baked.of(prep.dyn.ctrl_params, prep.dyn.plant_params)
+    fast, slow = E._compiled(prep.S, None, baked), E._compiled(prep.S, None, None)
+    dyn_fast = E._unbaked(prep.dyn, baked)
+    a = np.asarray(fast(dyn_fast)[0])
+    b = np.asarray(slow(prep.dyn)[0])
+    t = interleaved({"constants": lambda: fast(dyn_fast), "run-time": lambda: slow(prep.dyn)}, repeat)
+    diff = float(np.max(np.abs(a - b) / np.ptp(b, axis=0)))
+    print(f"600 s lean run, compiled loop only, {repeat} interleaved rounds: parameters as constants "
+          f"min {t['constants'][0] * 1e3:.1f} / median {t['constants'][1] * 1e3:.1f} ms, as run-time arguments "
+          f"min {t['run-time'][0] * 1e3:.1f} / median {t['run-time'][1] * 1e3:.1f} ms; largest difference "
+          f"{diff:.1e} of a signal's range")
 
 
 class _PythonController:
@@ -73,6 +107,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1000, help="batch size [-]")
     ap.add_argument("--chunk", type=int, default=250, help="scenarios per vmapped call [-]")
     ap.add_argument("--repeat", type=int, default=5, help="repeats of the single run [-]")
+    ap.add_argument("--compare-repeat", type=int, default=9,
+                    help="interleaved rounds of the constants vs run-time parameters comparison (0: skip) [-]")
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
           f"JAX {jax.__version__} ({jax.default_backend()})")
@@ -96,6 +132,9 @@ def main() -> None:
         wall, cpu = best(lambda log=log, dec=dec: run(log, dec), args.repeat)
         print(f"600 s closed loop, {label}: wall {wall * 1e3:.0f} ms, CPU {cpu * 1e3:.0f} ms "
               f"({n_steps / cpu:.3g} steps/CPU-s); compile ≈ wall {first_w - wall:.2f} s, CPU {first_c - cpu:.2f} s")
+
+    if args.compare_repeat > 0:
+        baked_vs_runtime(plant, ctrl, wind, x0, u0, act, args.compare_repeat)
 
     # batch of seeds: each its own Kaimal record and sensor noise
     seeds = list(range(args.seeds))

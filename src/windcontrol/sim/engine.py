@@ -14,6 +14,9 @@ saturation and rate limits and is held (ZOH) over the next ``M`` plant steps. Si
 
 The loop is a nested scan: over log groups of controller steps, over controller steps, over plant substeps; all
 shapes are static, so one compilation (cached per shape and structure) serves every run and every batch member.
+Plant and controller parameters shared by all scenarios are compiled in as constants (a performance choice:
+XLA folds the parameter arithmetic); the cache is keyed by their values, so new values compile anew, while
+``controller_params`` batched in ``simulate_batch`` stay run-time arguments.
 
 Signals that can be logged: the plant outputs, the plant states that are not outputs (e.g. ``theta_s``,
 ``pitch_rate``), the plant inputs as applied (``torque_gen_cmd``, ``pitch_cmd``), the disturbances (``wind``) and the
@@ -311,7 +314,9 @@ def _noise(key: Array, n: int, m: int) -> Array:
     return jax.random.normal(key, (n, m), dtype=jnp.float64)
 
 
-def _run(S: _Static, dyn: _Dyn):
+def _run(S: _Static, baked: _Baked | None, dyn: _Dyn):
+    if baked is not None:  # parameters compiled in as constants (see _Baked)
+        dyn = dyn._replace(**baked.fields())
     M, n_ctrl = S.M, S.n_ctrl
     W = dyn.wind
     d0 = W[:-1].reshape(n_ctrl, M, S.n_d)
@@ -352,9 +357,83 @@ def _run(S: _Static, dyn: _Dyn):
     return logs, x_end, bad_k, bad_i
 
 
+_BAKE_MAX = 4096  # largest parameter pytree compiled in as constants [elements]
+
+
+class _Baked:
+    """Shared plant and/or controller parameters compiled into the loop as constants, hashable by value.
+
+    Performance only: with the parameters as constants XLA folds the parameter arithmetic (``1 - alpha``,
+    ``rate * dt``, divisions by parameters become multiplications by folded reciprocals) and each fused kernel of
+    the loop body takes fewer arguments. On the nrel5mw full plant with the baseline controller this takes a
+    600 s run from ≈ 101 to ≈ 81 ms (BENCHMARKS.md); results change at round-off level only (≈ 1e-14 relative).
+    The compile cache is keyed by the values, so changed parameters never reuse a stale compilation (they compile
+    anew, as a new controller object already does).
+    """
+
+    def __init__(self, trees: dict[str, Any], key: tuple) -> None:
+        self._trees = trees
+        self._key = key
+        self._hash = hash(key)
+
+    @classmethod
+    def of(cls, ctrl_params: Any = None, plant_params: Any = None) -> _Baked | None:
+        """The bakeable ones of the given pytrees (numeric leaves, at most ``_BAKE_MAX`` elements), or None."""
+        trees, key = {}, []
+        for name, tree in (("ctrl_params", ctrl_params), ("plant_params", plant_params)):
+            fp = _fingerprint(tree)
+            if fp is not None:
+                trees[name] = tree
+                key.append((name, fp))
+        return cls(trees, tuple(key)) if trees else None
+
+    def fields(self) -> dict[str, Any]:
+        """The baked ``_Dyn`` fields, every leaf a (concrete) JAX array as a run-time argument would be, so the
+        controller and plant code sees the same types (``jnp.asarray`` keeps Python scalars weakly typed)."""
+        return {k: jax.tree_util.tree_map(jnp.asarray, v) for k, v in self._trees.items()}
+
+    def names(self) -> tuple[str, ...]:
+        return tuple(self._trees)
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Baked) and self._key == other._key
+
+
+def _fingerprint(tree: Any) -> tuple | None:
+    """Hashable value of a parameter pytree (structure, and dtype, shape and bytes of each leaf), or None when it
+    has non-numeric or traced leaves or more than ``_BAKE_MAX`` elements."""
+    if tree is None:
+        return None
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    parts, size = [], 0
+    for leaf in leaves:
+        if isinstance(leaf, jax.core.Tracer):
+            return None
+        a = np.asarray(leaf)
+        if a.dtype.kind not in "biuf":
+            return None
+        size += a.size
+        if size > _BAKE_MAX:
+            return None
+        parts.append((type(leaf).__name__, a.dtype.str, a.shape, a.tobytes()))
+    try:
+        hash(treedef)
+    except TypeError:
+        return None
+    return treedef, tuple(parts)
+
+
+def _unbaked(dyn: _Dyn, baked: _Baked | None) -> _Dyn:
+    """``dyn`` without the baked fields (None: nothing to pass at run time)."""
+    return dyn if baked is None else dyn._replace(**dict.fromkeys(baked.names()))
+
+
 @functools.lru_cache(maxsize=64)
-def _compiled(S: _Static, in_axes: _Dyn | None) -> Callable:
-    fn = functools.partial(_run, S)
+def _compiled(S: _Static, in_axes: _Dyn | None, baked: _Baked | None = None) -> Callable:
+    fn = functools.partial(_run, S, baked)
     if in_axes is not None:
         fn = jax.vmap(fn, in_axes=(in_axes,))
     return jax.jit(fn)
@@ -613,7 +692,8 @@ def simulate(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_pl
     prep = _prepare(plant, controller, wind, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, sensors=sensors,
                     actuators=actuators, log=log, decimation=decimation, seed=seed,
                     controller_params=controller_params, metadata=metadata)
-    logs, x_end, _, _ = _compiled(prep.S, None)(prep.dyn)
+    baked = _Baked.of(prep.dyn.ctrl_params, prep.dyn.plant_params)
+    logs, x_end, _, _ = _compiled(prep.S, None, baked)(_unbaked(prep.dyn, baked))
     logs = np.asarray(logs)
     res = SimResult(prep.time, {n: logs[:, j] for j, n in enumerate(prep.names)},
                     dict(zip(prep.names, prep.units, strict=True)), prep.metadata)
@@ -624,7 +704,8 @@ def simulate(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_pl
 
 def _locate_divergence(prep: _Prepared, dyn: _Dyn, res: SimResult, scenario: int | None) -> SimulationError:
     """Re-run one diverged scenario with the per-step finite check to find when and which state."""
-    _, _, bad_k, bad_i = _compiled(replace(prep.S, check_finite=True), None)(dyn)
+    baked = _Baked.of(dyn.ctrl_params, dyn.plant_params)  # as in the run that diverged (same constants)
+    _, _, bad_k, bad_i = _compiled(replace(prep.S, check_finite=True), None, baked)(_unbaked(dyn, baked))
     k = int(bad_k)
     if k < 0:  # not reproduced (cannot happen for a deterministic run); report the end of the run
         k = prep.S.n_ctrl - 1
@@ -795,11 +876,12 @@ def simulate_batch(plant: Plant, controller: Any, wind: Any, *, duration: float,
     chunk = B if chunk_size is None else int(chunk_size)
     if chunk < 1:
         raise ConfigError(f"chunk_size: expected a positive integer, found {chunk_size!r}")
-    fn = _compiled(prep.S, in_axes)
+    baked = _Baked.of(dyn.ctrl_params if in_axes.ctrl_params is None else None, dyn.plant_params)
+    fn = _compiled(prep.S, in_axes, baked)
     outs = []
     for start in range(0, B, chunk):
         idx = np.arange(start, start + chunk).clip(max=B - 1)  # pad the last chunk: same shape, one compile
-        part = _take(dyn, in_axes, idx)
+        part = _unbaked(_take(dyn, in_axes, idx), baked)
         logs, x_end, _, _ = fn(part)
         n_real = min(chunk, B - start)
         outs.append((np.asarray(logs)[:n_real], ~np.all(np.isfinite(np.asarray(x_end)[:n_real]), axis=1)))

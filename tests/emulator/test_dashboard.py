@@ -187,7 +187,8 @@ def test_slider_drag_moves_operating_point_and_speed_then_estop(page, emulate):
     url = emulate["url"]
     _ready(page, url, 9.0)
     page.wait_for_function("document.getElementById('wind-value').textContent === '9.00'", timeout=5000)
-    time.sleep(0.3)
+    # a freshly (re)loaded page first has to collect a speed trace (redrawn ≤ 4 times a second): poll, not sleep
+    page.wait_for_function("(document.getElementById('speed').data || [{x: []}])[0].x.length > 10", timeout=10000)
     x0, _ = _marker(page)
     w0 = float(_text(page, "#omega-value"))
     t0, y0 = page.evaluate("() => { const d = document.getElementById('speed').data[0]; return [d.x, d.y]; }")

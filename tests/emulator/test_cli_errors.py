@@ -74,3 +74,29 @@ def test_tune_compensation_cli_on_the_virtual_rig():
     assert out["ki"] == pytest.approx(out["kp"] / (2.2 * out["tu"]), rel=1e-12)
     assert 0.02 < out["tu"] < 0.25
     assert abs(out["verification"]["error_mean"]) < 0.1
+
+
+def test_emulate_with_a_silent_drive_ends_with_one_line(tmp_path):
+    """Real ptys that nobody answers (a drive switched off): the loop process cannot set the drive up, so
+    `emulate` must not keep serving a page with a dead loop — it ends with exit status 2 and one error line
+    naming the loop and the drive (a warning that the torque reference could not be zeroed may precede it)."""
+    import json
+    import os
+
+    fds = [os.openpty() for _ in range(3)]
+    try:
+        names = [os.ttyname(s) for _, s in fds]
+        (tmp_path / "ports.json").write_text(json.dumps({"drive": names[0], "current_meter": names[1],
+                                                         "voltage_meter": names[2], "framing": "8N1"}))
+        r = subprocess.run([sys.executable, "-m", "windcontrol.cli", "emulate", "--rig", str(tmp_path / "ports.json"),
+                            "--http", "127.0.0.1:0"], capture_output=True, text=True, timeout=120)
+    finally:
+        for m, s in fds:
+            os.close(m)
+            os.close(s)
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert "Traceback" not in r.stderr and lines
+    assert lines[-1].startswith("error: emulator loop: expected it to run until stopped, found it ended with "
+                                "status 3: ") and "Mentor II" in lines[-1], lines
+    assert all(ln.startswith("error:") or "could not zero the torque reference" in ln for ln in lines), lines

@@ -23,6 +23,7 @@ import multiprocessing
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -596,6 +597,7 @@ class LoopProcessSpec:
     duration: float | None = None
     nm_per_percent: float = 0.4
     log_dir: str | None = None
+    error_path: str | None = None  # where a start-up failure's one-line message goes (the parent reports it)
 
     def with_config(self, **changes: object) -> LoopProcessSpec:
         """A copy with some config fields changed (validated)."""
@@ -625,9 +627,15 @@ def run_emulator_process(spec: LoopProcessSpec) -> None:
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda s, f: stop.set())
     signal.signal(signal.SIGINT, lambda s, f: stop.set())
-    emu = build_emulator(spec)
     try:
-        emu.setup()
+        emu = build_emulator(spec)
+    except (ConfigError, DeviceError) as exc:
+        _startup_failed(spec, exc)
+    try:
+        try:
+            emu.setup()
+        except DeviceError as exc:  # nothing runs yet: report it to the parent and leave (the finally zeroes)
+            _startup_failed(spec, exc)
         emu.run(spec.duration, stop)
         log.info("loop stopped: %s", emu.stats.summary())
     finally:
@@ -635,6 +643,15 @@ def run_emulator_process(spec: LoopProcessSpec) -> None:
         for dev in (emu.drive, emu.current_meter, emu.voltage_meter):
             if dev is not None:
                 dev.close()
+
+
+def _startup_failed(spec: LoopProcessSpec, exc: Exception) -> None:
+    """End the loop process with status 3, leaving the message in ``spec.error_path`` (else in the log)."""
+    if spec.error_path is not None:
+        Path(spec.error_path).write_text(str(exc))
+    else:
+        log.error("emulator loop: %s", exc)
+    sys.exit(3)
 
 
 def start_emulator_process(spec: LoopProcessSpec) -> multiprocessing.Process:

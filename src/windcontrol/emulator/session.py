@@ -139,8 +139,9 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
             ports = read_port_file(rig)
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("127.0.0.1", 0))
+        error_path = Path(tmp) / "loop-error.txt"
         spec = LoopProcessSpec(str(turbine), ports, config, str(log_path) if log_path else None,
-                               sock.getsockname(), log_dir=str(log_dir))
+                               sock.getsockname(), log_dir=str(log_dir), error_path=str(error_path))
         loop_proc = start_emulator_process(spec)
         rig_load = None
         if rig == "virtual":
@@ -162,7 +163,13 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
 
         signal.signal(signal.SIGTERM, _exit)
         signal.signal(signal.SIGINT, _exit)
+        threading.Thread(target=_watch_loop, args=(loop_proc, server), daemon=True,
+                         name="emulator-loop-watch").start()
         server.run()
+        if loop_proc.exitcode is not None:  # the loop ended by itself: report why instead of serving a dead page
+            why = error_path.read_text() if error_path.exists() else "see its log"
+            raise DeviceError(f"emulator loop: expected it to run until stopped, found it ended with status "
+                              f"{loop_proc.exitcode}: {why}")
     finally:
         if loop_proc is not None:
             stop_process(loop_proc)
@@ -171,6 +178,12 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
         for f in Path(tmp).glob("*"):
             f.unlink()
         os.rmdir(tmp)
+
+
+def _watch_loop(loop_proc: object, server: object) -> None:
+    """Stop the dashboard when the loop process ends on its own (a start-up failure, a crash)."""
+    loop_proc.join()
+    server.should_exit = True
 
 
 def _spin_up(hub: object, rig_load: object, wind: float, timeout: float = 60.0) -> None:

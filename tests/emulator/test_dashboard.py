@@ -311,7 +311,11 @@ def test_estop_from_the_cli(page, emulate):
         _, err = proc.communicate(timeout=60)
         lines = [ln for ln in err.splitlines() if ln.strip()]
         assert proc.returncode == 2 and len(lines) == 1 and expected in lines[0], err
-    assert not _sample(url)["tripped"]
+    # the refused calls sent no e-stop (two JAX start-ups beside Chromium can starve the rig into a communication
+    # trip on this 2-core machine — that one is not what this checks, and the operator's reset clears it)
+    s = _sample(url)
+    assert s["trip_cause"] != "e-stop", s
+    _ready(page, url, 9.0)
     r = _cli("estop", "--http", f"127.0.0.1:{port}", "--token", TOKEN)
     assert r.returncode == 0, r.stderr
     assert "emergency stop from the cli" in r.stdout

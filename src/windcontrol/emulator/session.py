@@ -163,10 +163,11 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
 
         signal.signal(signal.SIGTERM, _exit)
         signal.signal(signal.SIGINT, _exit)
-        threading.Thread(target=_watch_loop, args=(loop_proc, server), daemon=True,
+        start_failed = threading.Event()
+        threading.Thread(target=_watch_loop, args=(loop_proc, server, app.state.hub, start_failed), daemon=True,
                          name="emulator-loop-watch").start()
         server.run()
-        if loop_proc.exitcode is not None:  # the loop ended by itself: report why instead of serving a dead page
+        if start_failed.is_set():  # the loop never ran: report why instead of serving a page with nothing behind
             why = error_path.read_text() if error_path.exists() else "see its log"
             raise DeviceError(f"emulator loop: expected it to run until stopped, found it ended with status "
                               f"{loop_proc.exitcode}: {why}")
@@ -180,10 +181,13 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
         os.rmdir(tmp)
 
 
-def _watch_loop(loop_proc: object, server: object) -> None:
-    """Stop the dashboard when the loop process ends on its own (a start-up failure, a crash)."""
+def _watch_loop(loop_proc: object, server: object, hub: object, start_failed: threading.Event) -> None:
+    """Stop the dashboard when the loop process ends before it ever ran (a start-up failure). A loop that ran and
+    then died leaves the page up: it shows the loop dead (within a second) and the last state it reported."""
     loop_proc.join()
-    server.should_exit = True
+    if hub.latest is None:
+        start_failed.set()
+        server.should_exit = True
 
 
 def _spin_up(hub: object, rig_load: object, wind: float, timeout: float = 60.0) -> None:

@@ -111,3 +111,55 @@ def test_infeasible_and_bad_input_raise():
         lpv.AffineLPV([np.eye(2), np.eye(2)], np.ones((2, 1)), [0.0], [1.0], DT, Br=np.ones((2, 1)))
     with pytest.raises(DesignError, match="gamma: given, but the system has no performance channel"):
         lpv.synthesize(unstable_affine(), gamma=1.0)
+
+
+def badly_scaled(T: np.ndarray) -> lpv.AffineLPV:
+    """The performance system of :func:`unstable_affine` in the coordinates x_b = T x (e.g. a state in Pa next
+    to one in rad)."""
+    s = unstable_affine(performance=True)
+    Ti = np.linalg.inv(T)
+    return lpv.AffineLPV([T @ M @ Ti for M in s.A], [T @ M for M in s.B], s.rho_min, s.rho_max, s.dt,
+                         Br=[T @ M for M in s.Br], Cz=s.Cz @ Ti, Dz=s.Dz)
+
+
+def test_scaling_recovers_the_design_of_a_badly_scaled_system():
+    """States in units 1e5 and 1e-3 apart: solved as posed, Clarabel fails (the failure mode of the crane LPV
+    with a pressure penalty); with the state magnitudes as ``scaling`` the solver sees the well-scaled data, so
+    γ and the closed loop equal those of the design on the original coordinates (rel. 1e-6: the two solves get
+    data equal up to rounding), and the mapped-back K, P are those of x_b = T x."""
+    T = np.diag([1e5, 1e-3])
+    b = badly_scaled(T)
+    with pytest.raises(DesignError, match="LPV synthesis"):
+        lpv.synthesize(b)
+    ref = lpv.synthesize(unstable_affine(performance=True))
+    cert = lpv.synthesize(b, scaling=np.diag(T))
+    assert cert.status == "optimal" and np.allclose(cert.scaling, np.diag(T))
+    assert cert.gamma == pytest.approx(ref.gamma, rel=1e-6)
+    for rho in (0.5, 1.3, 2.0):
+        assert np.allclose(cert.gain(rho) @ T, ref.gain(rho), rtol=1e-5, atol=1e-8)
+        A, B, _ = b.at(rho)
+        Ar, Bb, _ = unstable_affine(performance=True).at(rho)
+        ev = np.sort_complex(np.linalg.eigvals(A - B @ cert.gain(rho)))
+        ev_ref = np.sort_complex(np.linalg.eigvals(Ar - Bb @ ref.gain(rho)))
+        assert np.allclose(ev, ev_ref, rtol=1e-5, atol=1e-8)
+    assert np.allclose(T @ cert.P @ T, ref.P, rtol=1e-5)
+    chk = lpv.check(b, cert, n_grid=500)
+    assert chk.stable and np.allclose(chk.lmi_min_eig, cert.lmi_min_eig) and np.all(chk.lmi_min_eig > -LMI_TOL)
+
+
+def test_auto_scaling_solves_and_certifies():
+    """``scaling="auto"`` (Cz column norms, balancing for the state z does not see) solves the badly scaled
+    system; its bound holds at frozen parameters (the trace normalisation of Q is then applied in the scaled
+    coordinates, so γ need not equal the unscaled optimum, but it is a valid bound); bad scalings raise."""
+    b = badly_scaled(np.diag([1e5, 1e-3]))
+    cert = lpv.synthesize(b, scaling="auto")
+    chk = lpv.check(b, cert, n_grid=500)
+    assert chk.stable and np.all(chk.lmi_min_eig > -LMI_TOL)
+    for rho in (0.5, 1.1, 2.0):
+        assert hinf_frozen(b, cert, rho) <= cert.gamma * (1 + 1e-6)
+    # unscaled system: a unit scaling is the unscaled design
+    s = unstable_affine(performance=True)
+    assert np.allclose(lpv.synthesize(s, scaling=[1.0, 1.0]).K0, lpv.synthesize(s).K0, rtol=1e-9)
+    for bad in ("balanced", [1.0], [1.0, -2.0], [1.0, np.nan]):
+        with pytest.raises(DesignError, match="scaling: expected None, 'auto' or 2 positive state magnitudes"):
+            lpv.synthesize(s, scaling=bad)

@@ -131,50 +131,78 @@ def test_fixed_lqireset_badly_damped_at_minimum_inertia(result):
 
 
 def test_lpv_certified_and_stable_everywhere(result):
-    """LMI certificate (every vertex LMI positive definite) and grid checks: spectral radius < 1 on the affine
-    model and on the exact discretisations over the whole range; every grid point of the poles table; and in
-    simulation the LPV step settles (finite settling time) at every one of the five masses."""
+    """LMI certificates (every vertex LMI positive definite, both x5 designs and the reference LPV) and grid
+    checks: spectral radius < 1 on the affine model (500 points per design; for the x5 LPV also its blends
+    wa ∈ [0, 1]) and on the exact discretisations over the whole range; every grid point of the poles table;
+    and in simulation the LPV steps settle (finite settling time) at every one of the five masses."""
+    for key in ("lpv", "lpv_ref"):
+        lp = result.design[key]
+        assert lp["status"] == "optimal", key
+        assert min(lp["lmi_min_eig"]) > 0.0, key
+        assert lp["affine_grid_stable"] and lp["affine_grid_worst_radius"] < 1.0, key
+        assert lp["exact_grid_worst_radius"] < 1.0, key
     lp = result.design["lpv"]
-    assert lp["status"] == "optimal"
-    assert min(lp["lmi_min_eig"]) > 0.0
-    assert lp["affine_grid_stable"] and lp["affine_grid_worst_radius"] < 1.0
-    assert lp["exact_grid_worst_radius"] < 1.0
-    assert all(p["radius"] < 1.0 for p in result.design["poles"]["LPV"])
-    assert all(p["radius"] < 1.0 for p in result.design["poles"]["GS LQIreset"])
-    rows = [r for r in result.inertia["rows"] if r["controller"] == "LPV"]
-    assert len(rows) == 5
-    assert all(math.isfinite(r["settling_s"]) for r in rows)
+    assert len(lp["lmi_min_eig"]) == 4 and len(lp["gamma"]) == 2 and all(g > 0 for g in lp["gamma"])
+    assert lp["blend_shares"][0] == 0.0 and lp["blend_shares"][-1] == 1.0
+    for name in ("LPV", "LPV (no x5)", "GS LQIreset"):
+        assert all(p["radius"] < 1.0 for p in result.design["poles"][name]), name
+    for name in ("LPV", "LPV (no x5)"):
+        rows = [r for r in result.inertia["rows"] if r["controller"] == name]
+        assert len(rows) == 5
+        assert all(math.isfinite(r["settling_s"]) for r in rows)
 
 
 def test_lpv_slower_than_gain_scheduled(result):
-    """At every one of the five masses (1e6 … 7e6 kg) the LPV settling and rise times exceed the GS LQIreset's by
-    at least 10 % (observed settling ratio 5.7, 4.5, 1.9, 1.5, 1.26; rise 1.18–6.8×; the same to ±0.02 for seeds
-    2–4), and the GS controller settles with a small residual everywhere."""
+    """The source's claim, judged on the stabilising-only LPV without x5 (the source's LPV construction): at
+    every one of the five masses (1e6 … 7e6 kg) its settling and rise times exceed the GS LQIreset's by at least
+    10 % (observed settling ratio 5.7, 4.5, 1.9, 1.5, 1.26; rise 1.18–6.8×; the same to ±0.02 for seeds 2–4),
+    and the GS controller settles with a small residual everywhere. The LPV with x5 is not slower (observed
+    settling ratio 0.96–1.0); the findings row says so."""
     rows = result.inertia["rows"]
     masses = sorted({r["mass_kg"] for r in rows})
     assert len(masses) == 5 and masses[0] == 1e6 and masses[-1] == 7e6
     for m in masses:
-        lpv = _row(rows, controller="LPV", mass_kg=m)
+        lpv = _row(rows, controller="LPV (no x5)", mass_kg=m)
         gs = _row(rows, controller="GS LQIreset", mass_kg=m)
         assert lpv["settling_s"] > 1.1 * gs["settling_s"], m
         assert lpv["rise_s"] > 1.1 * gs["rise_s"], m
         assert math.isfinite(gs["settling_s"]) and gs["residual_deg_s"] < 0.5
+    row = [r for r in result.findings if r["claim"].startswith("LPV is slower")]
+    assert len(row) == 1 and row[0]["holds"] and "with x5 (not judged)" in row[0]["value"]
 
 
-def test_lpv_cavitation_is_reported_not_hidden(result):
-    """The LPV design has no lowest-pressure state: it cavitates braking the heavier masses (observed at 4e6,
-    5.3e6, 7e6 kg: 0.7–1.5 s below 0.3 bar). The report must say so, and the findings row must not claim it
-    fine; where the GS LQIreset (with x5) runs the same step it does not cavitate."""
+def test_lpv_x5_does_not_cavitate_where_lpv_without_x5_does(result):
+    """The study's LPV penalises the lowest-pressure state x5 (one ℓ2 design per x5 linearisation, blended
+    like LQpmin): in the same steps and release it keeps the lowest chamber pressure above 1 bar at every mass
+    (observed 4.7, 6.0, 3.5, 2.9, 1.85 bar at 1e6 … 7e6 kg) and in the changing-mass operator sequence
+    (observed 1.84 bar), while the reference LPV without x5 cavitates braking the heavier masses (observed at
+    4e6, 5.3e6, 7e6 kg: 0.7–1.5 s, p_min ≈ 0 bar). The report says both; the caveat row on the reference LPV
+    does not claim it fine. The x5 LPV's ringing after the release at the minimum mass (observed 17.6 vs GS
+    0.54 bar) is reported as a caveat."""
     rows = result.inertia["rows"]
-    cav = [r for r in rows if r["controller"] == "LPV" and r["cavitation_s"] > 0.0]
-    assert cav  # observed; if a future LPV design fixes this, the report text and this test must change together
-    html = result.report_path.read_text()
-    assert "Caveat — the LPV controller cavitates" in html
-    row = [r for r in result.findings if r["claim"].startswith("caveat")]
-    assert len(row) == 1 and row[0]["holds"] is False
+    x5 = [r for r in rows if r["controller"] == "LPV"]
+    assert len(x5) == 5
+    for r in x5:
+        assert r["cavitation_s"] == 0.0 and r["p_min_bar"] > 1.0, r["mass_kg"]
+    seq = _row(result.inertia["sequence_rows"], controller="LPV")
+    assert seq["p_min_bar"] > 1.0
+    cav = [r for r in rows if r["controller"] == "LPV (no x5)" and r["cavitation_s"] > 0.0]
+    assert cav and all(r["p_min_bar"] < 0.3 for r in cav)  # observed; a fix there must change the report text
     for r in cav:
         gs = _row(rows, controller="GS LQIreset", mass_kg=r["mass_kg"])
         assert gs["cavitation_s"] == 0.0 and gs["p_min_bar"] > 1.0
+    html = result.report_path.read_text()
+    assert "The LPV with x5 does not cavitate" in html
+    assert "Caveat — the reference LPV (no x5) cavitates" in html
+    assert "Caveat — the LPV controller cavitates" not in html
+    row = [r for r in result.findings if r["claim"].startswith("the LPV with the lowest-pressure state x5")]
+    assert len(row) == 1 and row[0]["holds"] is True
+    row = [r for r in result.findings if r["claim"].startswith("caveat: the LPV without x5")]
+    assert len(row) == 1 and row[0]["holds"] is False
+    ring = [r for r in result.findings if r["claim"].startswith("caveat: the LPV with x5")]
+    lo = _row(x5, mass_kg=1e6)
+    gs_lo = _row(rows, controller="GS LQIreset", mass_kg=1e6)
+    assert len(ring) == 1 and ring[0]["holds"] is (lo["osc_first_bar"] < 3.0 * gs_lo["osc_first_bar"])
 
 
 def test_fixed_lqireset_slow_above_design_mass(result):

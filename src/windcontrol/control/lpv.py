@@ -15,6 +15,7 @@ depends on ρ), so holding at the 2ᵖ vertices proves them on the whole box. Di
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 from collections.abc import Sequence
@@ -26,7 +27,7 @@ import numpy as np
 from windcontrol.control.lq import as_matrix, square
 from windcontrol.errors import DesignError
 
-__all__ = ["AffineLPV", "LPVCertificate", "LPVCheck", "synthesize", "check"]
+__all__ = ["AffineLPV", "LPVCertificate", "LPVCheck", "synthesize", "check", "state_scaling"]
 
 
 def _affine(M, name: str, p: int, shape: tuple[int | None, int | None]) -> list[np.ndarray]:
@@ -143,6 +144,9 @@ class LPVCertificate:
     status : str                     solver status
     solve_time : float               wall time of the solve [s]
     dt : float or None               sample time [s]
+    scaling : ndarray (n,) or None   state magnitudes d of the diagonal scaling the LMIs were solved in
+        (``x̃ = x / d``); ``lmi_min_eig`` is then that of the scaled LMIs (a congruence of the unscaled ones,
+        so the same sign), while K, P, Q, Y are in the original coordinates
     """
 
     K0: np.ndarray
@@ -157,6 +161,7 @@ class LPVCertificate:
     status: str
     solve_time: float
     dt: float | None
+    scaling: np.ndarray | None = None
 
     def gain(self, rho) -> np.ndarray:
         """K(ρ) = K0 + Σ ρi Ki [input units/state units]."""
@@ -187,8 +192,39 @@ def _vertex_lmi(sys: AffineLPV, rho, Q, Y, gamma, alpha: float, bmat):
                   [CQ, sys.Dzr, -gamma * Iz]])
 
 
+def state_scaling(sys: AffineLPV) -> np.ndarray:
+    """Automatic diagonal state scaling for :func:`synthesize` (``scaling="auto"``): state magnitudes d [state
+    units] with ``x̃ = x / d``.
+
+    With a performance channel, ``d_i = 1 / ‖Cz[:, i]‖`` (each weighted state becomes O(1) in z, the usual
+    Bryson normalisation); states that z does not see, and systems without a performance channel, take the
+    diagonal balancing of ``Σ |Ai|`` (``scipy.linalg.matrix_balance``, powers of 2). The result is normalised
+    to a geometric mean of 1.
+    """
+    import scipy.linalg
+
+    n = sys.A[0].shape[0]
+    Aabs = sum(np.abs(Ai) for Ai in sys.A) + 1e-300 * np.eye(n)
+    _, (bal, _) = scipy.linalg.matrix_balance(Aabs, permute=False, separate=True)
+    d = np.asarray(bal, dtype=float)
+    if sys.has_performance:
+        cn = np.linalg.norm(sys.Cz, axis=0)
+        d = np.where(cn > 0, 1.0 / np.where(cn > 0, cn, 1.0), d)
+    return d / np.exp(np.mean(np.log(d)))
+
+
+def _scaled(sys: AffineLPV, d: np.ndarray) -> AffineLPV:
+    """The system in the coordinates x̃ = x / d."""
+    D, Di = np.diag(1.0 / d), np.diag(d)
+    kw = {}
+    if sys.has_performance:
+        kw = dict(Br=[D @ M for M in sys.Br], Cz=sys.Cz @ Di, Dz=sys.Dz, Dzr=sys.Dzr)
+    return AffineLPV([D @ M @ Di for M in sys.A], [D @ M for M in sys.B], sys.rho_min, sys.rho_max, sys.dt, **kw)
+
+
 def synthesize(sys: AffineLPV, parameter_dependent: bool = True, gamma: float | None = None,
-               alpha: float | None = None, eps: float = 1e-7, solver: str = "CLARABEL") -> LPVCertificate:
+               alpha: float | None = None, eps: float = 1e-7, solver: str = "CLARABEL",
+               scaling: str | Sequence[float] | None = None) -> LPVCertificate:
     """LPV state-feedback synthesis by LMIs at the vertices of the parameter box.
 
     Parameters
@@ -201,6 +237,11 @@ def synthesize(sys: AffineLPV, parameter_dependent: bool = True, gamma: float | 
         Re(p) < −alpha (default 0) [1/s]
     eps : float   strictness margin of the LMIs [-]
     solver : str  cvxpy solver name (Clarabel by default)
+    scaling : None, "auto" or array_like (n,)   solve the LMIs in the coordinates ``x̃ = x / d`` (d: state
+        magnitudes [state units]; "auto": :func:`state_scaling`) and map the result back (``K = K̃ D⁻¹``,
+        ``Q = D Q̃ D``, ``P = Q⁻¹``, D = diag(d)). The closed loop and γ are coordinate-free, so this changes
+        only the conditioning of the solver's data (and the normalisation ``trace(Q̃) ≤ n``); None (default)
+        solves as posed
 
     Returns
     -------
@@ -213,6 +254,22 @@ def synthesize(sys: AffineLPV, parameter_dependent: bool = True, gamma: float | 
     """
     p = sys.n_params
     n, m = sys.A[0].shape[0], sys.B[0].shape[1]
+    if scaling is not None:
+        if isinstance(scaling, str):
+            if scaling != "auto":
+                raise DesignError(f"scaling: expected None, 'auto' or {n} positive state magnitudes, found "
+                                  f"{scaling!r}")
+            d = state_scaling(sys)
+        else:
+            d = np.asarray(scaling, dtype=float).reshape(-1)
+            if d.shape != (n,) or not np.all(np.isfinite(d)) or not np.all(d > 0):
+                raise DesignError(f"scaling: expected None, 'auto' or {n} positive state magnitudes, found "
+                                  f"{np.asarray(scaling)!r}")
+        c = synthesize(_scaled(sys, d), parameter_dependent, gamma, alpha, eps, solver, None)
+        Dm, Di = np.diag(d), np.diag(1.0 / d)
+        Qv = _sym(Dm @ c.Q @ Dm)
+        return dataclasses.replace(c, K0=c.K0 @ Di, Ki=tuple(K @ Di for K in c.Ki), P=_sym(Di @ c.P @ Di), Q=Qv,
+                                   Y=tuple(Y @ Dm for Y in c.Y), scaling=d)
     if parameter_dependent and any(np.any(Bi) for Bi in sys.B[1:]):
         raise DesignError("B: depends on rho, so a parameter-dependent gain makes the vertex LMIs non-convex "
                           "in rho; use parameter_dependent=False (constant K) or move the dependence into A")
@@ -283,7 +340,8 @@ class LPVCheck:
     worst : float                max of ``stability`` over the grid
     lyapunov : ndarray (k,)      max eigenvalue of AclᵀPAcl − P (discrete) or AclᵀP + PAcl (continuous),
         negative where V = xᵀPx decreases
-    lmi_min_eig : ndarray (2ᵖ,)  smallest eigenvalue of each vertex LMI (≻ 0 form), recomputed
+    lmi_min_eig : ndarray (2ᵖ,)  smallest eigenvalue of each vertex LMI (≻ 0 form), recomputed (in the
+        scaled coordinates when the certificate was solved with a scaling)
     stable : bool                every grid point is stable and V decreases everywhere
     """
 
@@ -321,7 +379,11 @@ def check(sys: AffineLPV, cert: LPVCertificate, n_grid: int = 500) -> LPVCheck:
             stab.append(ev.real.max())
             lyap.append(np.linalg.eigvalsh(_sym(Acl.T @ cert.P + cert.P @ Acl)).max())
     stab, lyap = np.asarray(stab), np.asarray(lyap)
-    mins = np.array([np.linalg.eigvalsh(_sym(_vertex_lmi(sys, rho, cert.Q, cert.Y, cert.gamma, cert.alpha,
+    lsys, Q, Y = sys, cert.Q, cert.Y
+    if cert.scaling is not None:  # the LMIs as solved (a congruence of the unscaled ones)
+        Di = np.diag(1.0 / cert.scaling)
+        lsys, Q, Y = _scaled(sys, cert.scaling), _sym(Di @ cert.Q @ Di), tuple(Yi @ Di for Yi in cert.Y)
+    mins = np.array([np.linalg.eigvalsh(_sym(_vertex_lmi(lsys, rho, Q, Y, cert.gamma, cert.alpha,
                                                          np.block))).min() for rho in cert.vertices])
     ok = bool(np.all(stab < (1.0 if sys.dt is not None else 0.0)) and np.all(lyap < 0))
     return LPVCheck(grid, stab, float(stab.max()), lyap, mins, ok)

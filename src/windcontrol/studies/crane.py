@@ -4,10 +4,12 @@ second plant, and the comparison study.
 Stages (each reports through ``progress``):
 
 1. **design** — LQ (Bryson start weights), LQpmin, LQI, LQIreset at the nominal mass; the gain schedule over
-   the mass range; LPV by LMIs with ρ = 1/m (certificate, affine-grid and exact-grid checks).
+   the mass range; LPV by LMIs with ρ = 1/m (certificate, affine-grid and exact-grid checks): the study's LPV
+   is an ℓ2 design on the LQ weights with the lowest-pressure state x5 (one design per x5 linearisation,
+   blended like LQpmin); the stabilising-only LPV without x5 is kept as the reference row ``LPV (no x5)``.
 2. **fixed inertia** — a lever step and release at the nominal mass: pressures with and without the pmin
    state, step responses LQ/LQpmin/LQI/LQIreset (source Figs. 7.2, 7.3).
-3. **inertia range** — fixed LQIreset, LPV and gain-scheduled LQIreset: a lever step and release at five
+3. **inertia range** — fixed LQIreset, LPV, gain-scheduled LQIreset and LPV (no x5): a lever step and release at five
    constant masses over the range (settling, the load-pressure oscillation after the release and its damping
    estimated from the decay, cavitation, the plant's acceleration limit), a small step above the design mass,
    and a mass that changes during an operator-like lever sequence (Fig. 7.7).
@@ -47,6 +49,7 @@ log = logging.getLogger(__name__)
 
 STAGES = ("design", "fixed inertia", "inertia range", "estimators", "mass estimation", "report")
 DEG = math.pi / 180.0
+LPV_REF = "LPV (no x5)"  # the stabilising-only LPV without the lowest-pressure state, kept as a reference row
 
 
 @dataclass(frozen=True)
@@ -199,10 +202,12 @@ def operator_segments(rng: np.random.Generator, duration: float, quiet_after: fl
 # ------------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Designs:
-    """Gain tables (pairs for the two x5 linearisations) of every controller and the LPV design."""
+    """Gain tables (pairs for the two x5 linearisations) of every controller, the study's LPV design (with the
+    x5 penalty, ``lpv``) and the stabilising-only LPV without it (``lpv_ref``, reference)."""
 
     tables: dict[str, tuple[Any, Any]]
-    lpv: cc.LPVDesign
+    lpv: cc.LPVx5Design
+    lpv_ref: cc.LPVDesign
     m_design: float
     schedule_masses: np.ndarray
     poles: dict[str, list[dict[str, float]]]
@@ -231,25 +236,27 @@ def design_all(spec: CraneSpec, s: CraneSettings) -> Designs:
     tables["LQIreset"] = tables["LQI"]
     tables["GS LQIreset"] = tuple(cc.gain_table(grid, lambda m, c=c: cc.design_gain(spec, m, dt, pc, w, True, c))
                                   for c in (0, 1))
-    lpv = cc.design_lpv(spec, dt, pc, s.lpv_alpha)
-    t_lpv = cc.gain_table(grid, lpv.gain)
-    tables["LPV"] = (t_lpv, t_lpv)
+    lpv = cc.design_lpv_x5(spec, dt, pc, s.lpv_alpha, w)
+    tables["LPV"] = tuple(cc.gain_table(grid, dd.gain) for dd in lpv.designs)
+    lpv_ref = cc.design_lpv(spec, dt, pc, s.lpv_alpha)
+    t_ref = cc.gain_table(grid, lpv_ref.gain)
+    tables[LPV_REF] = (t_ref, t_ref)
     wa = x5_blend(spec, pc)
     K_fixed = _blend(wa, cc.design_gain(spec, md, dt, pc, w, True, 0), cc.design_gain(spec, md, dt, pc, w, True, 1))
     K_plain = cc.design_gain(spec, md, dt, pc, w, True, None)
     poles: dict[str, list[dict[str, float]]] = {"fixed LQIreset": [], "GS LQIreset": [], "LPV": [],
-                                                "fixed LQIreset (no x5)": []}
+                                                "fixed LQIreset (no x5)": [], LPV_REF: []}
     for m in np.geomspace(lo, hi, 7):
         K_gs = _blend(wa, cc.design_gain(spec, m, dt, pc, w, True, 0), cc.design_gain(spec, m, dt, pc, w, True, 1))
-        for name, K in (("fixed LQIreset", K_fixed), ("GS LQIreset", K_gs), ("LPV", lpv.gain(m)),
-                        ("fixed LQIreset (no x5)", K_plain)):
+        for name, K in (("fixed LQIreset", K_fixed), ("GS LQIreset", K_gs), ("LPV", _blend(wa, *lpv.gains(m))),
+                        ("fixed LQIreset (no x5)", K_plain), (LPV_REF, lpv_ref.gain(m))):
             ev = cc.loop_poles(spec, K, m, dt, pc)
             lam = np.log(ev.astype(complex)) / dt
             zeta = -lam.real / np.maximum(np.abs(lam), 1e-12)
             i = int(np.argmin(zeta))
             poles[name].append({"m": float(m), "radius": float(np.abs(ev).max()), "zeta_min": float(zeta[i]),
                                 "f_zeta_min_hz": float(abs(lam[i].imag) / (2 * np.pi))})
-    return Designs(tables, lpv, md, grid, poles)
+    return Designs(tables, lpv, lpv_ref, md, grid, poles)
 
 
 def x5_blend(spec: CraneSpec, p_c: float) -> float:
@@ -441,8 +448,8 @@ def inertia_range_study(spec: CraneSpec, s: CraneSettings, d: Designs) -> dict[s
     w_small = s.small_step_deg_s * DEG
     v_small, a_small = lever_sequence(n, s.dt_ctrl, [(0.0, 0.0), (0.5, w_small / ratio), (t_rel, 0.0)],
                                       s.lever_ramp)
-    names = ["fixed LQIreset", "LPV", "GS LQIreset"]
-    tabs = {"fixed LQIreset": d.tables["LQIreset"], "LPV": d.tables["LPV"], "GS LQIreset": d.tables["GS LQIreset"]}
+    names = ["fixed LQIreset", "LPV", "GS LQIreset", LPV_REF]
+    tabs = {k: d.tables["LQIreset" if k == "fixed LQIreset" else k] for k in names}
     ps, recs, keys = [], [], []
     for m in masses:
         for k in names:
@@ -621,33 +628,51 @@ def findings(res: CraneResult) -> list[dict[str, Any]]:
         f"{f['osc_hz']:.3g} Hz (design model: ζ {pf['zeta_min']:.3g} at {pf['f_zeta_min_hz']:.3g} Hz; without the "
         f"x5 blend spectral radius {pn['radius']:.4g})", "ratio > 10 and ζ_est < 0.1",
         ratio > 10.0 and f["osc_zeta"] < 0.1)
-    lp = des["lpv"]
+    lp, lr = des["lpv"], des["lpv_ref"]
     lpv = {m: _pick(inr, controller="LPV", mass_kg=m) for m in masses}
+    ref = {m: _pick(inr, controller=LPV_REF, mass_kg=m) for m in masses}
     gs = {m: _pick(inr, controller="GS LQIreset", mass_kg=m) for m in masses}
     fixed = {m: _pick(inr, controller="fixed LQIreset", mass_kg=m) for m in masses}
     add("LPV is stable over the whole range", "smallest vertex-LMI eigenvalue; worst spectral radius (affine "
-        "grid, exact grid); settling time at each simulated mass",
-        f"{min(lp['lmi_min_eig']):.3g}; {lp['affine_grid_worst_radius']:.5f}, {lp['exact_grid_worst_radius']:.5f}; "
-        + ", ".join(f"{lpv[m]['settling_s']:.3g} s" for m in masses),
-        "LMI eig > 0, radii < 1, every settling time finite",
-        min(lp["lmi_min_eig"]) > 0 and lp["exact_grid_worst_radius"] < 1.0 and lp["affine_grid_worst_radius"] < 1.0
-        and all(math.isfinite(lpv[m]["settling_s"]) for m in masses))
-    sr = [lpv[m]["settling_s"] / gs[m]["settling_s"] for m in masses]
-    add("LPV is slower than the gain-scheduled LQIreset at every mass", "settling time LPV / GS at " +
-        ", ".join(f"{m:.3g}" for m in masses) + " kg", ", ".join(f"{x:.3g}" for x in sr), "every ratio > 1.1",
-        min(sr) > 1.1)
+        "grid, exact grid; LPV with x5: both designs and their blends); settling time at each simulated mass "
+        "(LPV with x5 / LPV without)",
+        f"with x5: {min(lp['lmi_min_eig']):.3g}; {lp['affine_grid_worst_radius']:.5f}, "
+        f"{lp['exact_grid_worst_radius']:.5f}; without: {min(lr['lmi_min_eig']):.3g}; "
+        f"{lr['affine_grid_worst_radius']:.5f}, {lr['exact_grid_worst_radius']:.5f}; settling "
+        + ", ".join(f"{lpv[m]['settling_s']:.3g} / {ref[m]['settling_s']:.3g} s" for m in masses),
+        "LMI eig > 0, radii < 1, every settling time finite (both LPV designs)",
+        all(min(x["lmi_min_eig"]) > 0 and x["exact_grid_worst_radius"] < 1.0 and x["affine_grid_worst_radius"] < 1.0
+            for x in (lp, lr))
+        and all(math.isfinite(x[m]["settling_s"]) for m in masses for x in (lpv, ref)))
+    sr = [ref[m]["settling_s"] / gs[m]["settling_s"] for m in masses]
+    sx = [lpv[m]["settling_s"] / gs[m]["settling_s"] for m in masses]
+    add("LPV is slower than the gain-scheduled LQIreset at every mass (judged on the stabilising-only LPV, the "
+        "source's construction)", "settling time LPV / GS at " + ", ".join(f"{m:.3g}" for m in masses) + " kg",
+        "without x5: " + ", ".join(f"{x:.3g}" for x in sr) + "; with x5 (not judged): "
+        + ", ".join(f"{x:.3g}" for x in sx), "every ratio without x5 > 1.1", min(sr) > 1.1)
     gr = max(p["radius"] for p in des["poles"]["GS LQIreset"])
     add("the gain-scheduled LQIreset is stable and fast over the range",
         "worst design-model spectral radius; settling time / acceleration limit t90 at each mass",
         f"{gr:.4f}; " + ", ".join(f"{gs[m]['settling_s'] / gs[m]['t90_limit_s']:.3g}" for m in masses),
         "radius < 1 and every settling time finite", gr < 1.0 and all(math.isfinite(gs[m]["settling_s"])
                                                                        for m in masses))
-    cav = [m for m in masses if lpv[m]["cavitation_s"] > 0.0]
-    add("caveat: the LPV design has no lowest-pressure (x5) state", "LPV cavitation time [s] and min pressure "
-        "[bar] at each mass", "; ".join(f"{m:.3g} kg: {lpv[m]['cavitation_s']:.3g} s, {lpv[m]['p_min_bar']:.3g} bar"
+    add("the LPV with the lowest-pressure state x5 does not cavitate over the range (implementation result, "
+        "not a claim of the source)", "min pressure [bar] and cavitation time [s] at each mass, LPV with x5",
+        "; ".join(f"{m:.3g} kg: {lpv[m]['p_min_bar']:.3g} bar, {lpv[m]['cavitation_s']:.3g} s" for m in masses),
+        "every min pressure > 1 bar, no cavitation",
+        all(lpv[m]["p_min_bar"] > 1.0 and lpv[m]["cavitation_s"] == 0.0 for m in masses))
+    cav = [m for m in masses if ref[m]["cavitation_s"] > 0.0]
+    add("caveat: the LPV without x5 (reference) cavitates", "LPV (no x5) cavitation time [s] and min pressure "
+        "[bar] at each mass", "; ".join(f"{m:.3g} kg: {ref[m]['cavitation_s']:.3g} s, {ref[m]['p_min_bar']:.3g} bar"
                                        for m in masses),
-        "reported, not claimed: LPV cavitates at " + (", ".join(f"{m:.3g}" for m in cav) or "no") + " kg",
+        "reported, not claimed: LPV (no x5) cavitates at " + (", ".join(f"{m:.3g}" for m in cav) or "no") + " kg",
         not cav)
+    ring = lpv[lo]["osc_first_bar"] / gs[lo]["osc_first_bar"]
+    add("caveat: the LPV with x5 is as fast as the GS LQIreset, and rings at minimum inertia after the release",
+        "settling LPV with x5 / GS (above); load-pressure oscillation 0.5–1 s after release at the minimum mass, "
+        "LPV with x5 / GS", f"{lpv[lo]['osc_first_bar']:.3g} / {gs[lo]['osc_first_bar']:.3g} bar = {ring:.3g}x "
+        f"(ζ_est {lpv[lo]['osc_zeta']:.3g} at {lpv[lo]['osc_hz']:.3g} Hz)",
+        "reported, not claimed: fine if the ratio < 3", ring < 3.0)
     small = res.inertia.get("small_step_rows", [])
     big = fixed[hi]["settling_s"] / gs[hi]["settling_s"]
     txt = (f"{res.settings.step_deg_s:g} deg/s at {hi:.3g} kg: fixed {fixed[hi]['settling_s']:.3g} s, GS "
@@ -679,14 +704,28 @@ def _strip(d: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in d.items() if k not in ("traces", "sequence")}
 
 
+def _lpv_summary(lp: cc.LPVDesign) -> dict[str, Any]:
+    c = lp.certificate
+    return {"status": c.status, "alpha": c.alpha, "gamma": c.gamma, "lmi_min_eig": c.lmi_min_eig.tolist(),
+            "affine_grid_worst_radius": lp.affine_check.worst, "affine_grid_stable": lp.affine_check.stable,
+            "exact_grid_worst_radius": float(lp.exact_radius.max()), "solve_time_s": c.solve_time}
+
+
 def _design_summary(d: Designs) -> dict[str, Any]:
-    lp = d.lpv
+    x5 = d.lpv
+    parts = [_lpv_summary(dd) for dd in x5.designs]
+    lpv = {"status": "optimal" if all(p["status"] == "optimal" for p in parts) else
+           "/".join(p["status"] for p in parts), "alpha": parts[0]["alpha"], "gamma": x5.gamma.tolist(),
+           "lmi_min_eig": parts[0]["lmi_min_eig"] + parts[1]["lmi_min_eig"],
+           "affine_grid_worst_radius": max(float(x5.blend_affine_radius.max()),
+                                           *(p["affine_grid_worst_radius"] for p in parts)),
+           "affine_grid_stable": all(p["affine_grid_stable"] for p in parts),
+           "exact_grid_worst_radius": max(float(x5.blend_exact_radius.max()),
+                                          *(p["exact_grid_worst_radius"] for p in parts)),
+           "blend_shares": x5.blend_shares.tolist(), "solve_time_s": sum(p["solve_time_s"] for p in parts),
+           "designs": parts}
     return {"m_design": d.m_design, "schedule_masses": d.schedule_masses.tolist(), "poles": d.poles,
-            "lpv": {"status": lp.certificate.status, "alpha": lp.certificate.alpha,
-                    "lmi_min_eig": lp.certificate.lmi_min_eig.tolist(),
-                    "affine_grid_worst_radius": lp.affine_check.worst, "affine_grid_stable": lp.affine_check.stable,
-                    "exact_grid_worst_radius": float(lp.exact_radius.max()),
-                    "solve_time_s": lp.certificate.solve_time}}
+            "lpv": lpv, "lpv_ref": _lpv_summary(d.lpv_ref)}
 
 
 def run(settings: CraneSettings, out: str | Path, progress: Callable[[str], None] | None = None,

@@ -55,7 +55,8 @@ from windcontrol.models.hydraulic import CraneSpec, HydraulicParams, crane_deriv
 from windcontrol.models.plant import Plant, rk4_step
 
 __all__ = ["P_SCALE", "V_SCALE", "M_SCALE", "Weights", "design_model", "design_gain", "gain_table",
-           "LPVDesign", "design_lpv", "CraneEKFModel", "crane_ekf", "CraneLawParams", "CraneParams",
+           "LPVDesign", "design_lpv", "LPVx5Design", "design_lpv_x5", "CraneEKFModel", "crane_ekf",
+           "CraneLawParams", "CraneParams",
            "CraneController", "MEASUREMENTS", "replay_estimators", "EstimatorReplay", "loop_poles"]
 
 P_SCALE = 1.0e7   # pressure scale of the design model [Pa]
@@ -206,25 +207,55 @@ class LPVDesign:
         return self.certificate.gain(1.0 / m)
 
 
-def design_lpv(spec: CraneSpec, dt: float, p_c: float, alpha: float, n_check: int = 13) -> LPVDesign:
-    """Quadratically stabilising LPV state feedback with spectral-radius bound ``alpha`` over the mass range.
-
-    Parameters
-    ----------
-    spec, dt, p_c : see :func:`design_model`
-    alpha : spectral-radius bound of the closed loop at every ρ (< 1: a guaranteed decay rate) [-]
-    n_check : masses of the exact-model check [-]
-    """
+def _lpv_system(spec: CraneSpec, dt: float, p_c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """(A0, A1, B, ρ_min, ρ_max): the affine interpolation in ρ = 1/m of the exact discretisations at the ends
+    of the mass range (integrator-augmented design model)."""
     lo, hi = spec.mass_range
     Aa_lo, B = _augment_integrator(*design_model(spec, lo, dt, p_c), dt)
     Aa_hi, _ = _augment_integrator(*design_model(spec, hi, dt, p_c), dt)
     r_lo, r_hi = 1.0 / hi, 1.0 / lo
     A1 = (Aa_lo - Aa_hi) / (r_hi - r_lo)
     A0 = Aa_hi - A1 * r_lo
+    return A0, A1, B, r_lo, r_hi
+
+
+def design_lpv(spec: CraneSpec, dt: float, p_c: float, alpha: float, n_check: int = 13,
+               weights: Weights | None = None, pmin: int | None = None, gamma_margin: float = 1.05,
+               n_grid: int = 200) -> LPVDesign:
+    """LPV state feedback with spectral-radius bound ``alpha`` over the mass range (vertex LMIs, ρ = 1/m).
+
+    Without ``weights``: quadratically stabilising only (the LMI margin is maximised; no performance channel).
+    With ``weights``: ℓ2 design from an input disturbance (``Br = B``) to the Bryson-weighted output
+    ``z = [Q^½ x; R^½ u]`` of the LQ designs (:func:`design_gain`'s weights, including the x5 penalty for
+    ``pmin``), solved with the automatic diagonal state scaling of ``control.lpv`` (the weights span
+    0.5 … 1e5; unscaled, Clarabel fails); the bound is first minimised, then fixed at ``gamma_margin`` × the
+    minimum and the LMI margin maximised, so the certificate does not sit on the solver's tolerance.
+
+    Parameters
+    ----------
+    spec, dt, p_c : see :func:`design_model`
+    alpha : spectral-radius bound of the closed loop at every ρ (< 1: a guaranteed decay rate) [-]
+    n_check : masses of the exact-model check [-]
+    weights : Weights, optional   Bryson maxima of the ℓ2 design
+    pmin : int, optional   penalise x5 linearised where chamber ``pmin`` (0: p1, 1: p2) is the lower one
+    gamma_margin : factor on the minimal ℓ2 bound for the certified design [-]
+    n_grid : points of the dense affine-model grid check [-]
+    """
+    lo, hi = spec.mass_range
+    A0, A1, B, r_lo, r_hi = _lpv_system(spec, dt, p_c)
     # scale ρ to O(1) for the solver: ρ' = ρ·m_max
-    sys = AffineLPV([A0, A1 / hi], B, [r_lo * hi], [r_hi * hi], dt)
-    cert = synthesize(sys, parameter_dependent=True, alpha=alpha)
-    chk = check(sys, cert, n_grid=200)
+    if weights is None:
+        sys = AffineLPV([A0, A1 / hi], B, [r_lo * hi], [r_hi * hi], dt)
+        cert = synthesize(sys, parameter_dependent=True, alpha=alpha)
+    else:
+        Q, R = _weights(weights, True, None if pmin is None else _pmin_row(pmin))
+        n, m = B.shape
+        Cz = np.vstack([np.linalg.cholesky(Q).T, np.zeros((m, n))])
+        Dz = np.vstack([np.zeros((n, m)), np.linalg.cholesky(R).T])
+        sys = AffineLPV([A0, A1 / hi], B, [r_lo * hi], [r_hi * hi], dt, Br=B, Cz=Cz, Dz=Dz)
+        g = synthesize(sys, parameter_dependent=True, alpha=alpha, scaling="auto").gamma
+        cert = synthesize(sys, parameter_dependent=True, gamma=gamma_margin * g, alpha=alpha, scaling="auto")
+    chk = check(sys, cert, n_grid=n_grid)
     cert = dataclasses.replace(cert, Ki=tuple(K * hi for K in cert.Ki))
     sys_rho = AffineLPV([A0, A1], B, [r_lo], [r_hi], dt)
     masses = np.geomspace(lo, hi, n_check)
@@ -233,6 +264,64 @@ def design_lpv(spec: CraneSpec, dt: float, p_c: float, alpha: float, n_check: in
         A, Bm = _augment_integrator(*design_model(spec, m, dt, p_c), dt)
         rad.append(np.abs(np.linalg.eigvals(A - Bm @ cert.gain(1.0 / m))).max())
     return LPVDesign(sys_rho, cert, chk, np.asarray(rad), masses)
+
+
+@dataclass(frozen=True)
+class LPVx5Design:
+    """LPV with the lowest-pressure state x5: one ℓ2 LPV design per x5 linearisation (chamber 1 / chamber 2
+    the lower one), blended by the controller like LQpmin (``K = wa·Ka + (1 − wa)·Kb``, ``wa ∈ [0, 1]``).
+
+    Each design carries its own vertex-LMI certificate; the blend is checked on grids of (ρ, wa): the
+    affine model at the designs' grid points × ``blend_shares`` (``blend_affine_radius``) and the exact
+    discretisations at ``exact_masses`` × ``blend_shares`` (``blend_exact_radius``, shape (masses, shares)).
+
+    Attributes
+    ----------
+    designs : (LPVDesign, LPVDesign)   chamber 1, chamber 2 holding the lower pressure
+    gamma : ndarray (2,)               certified ℓ2 bounds [-]
+    blend_shares : ndarray             wa values of the blend check [-]
+    blend_affine_radius : ndarray      worst spectral radius over ρ for each wa (affine model) [-]
+    blend_exact_radius : ndarray       spectral radius on the exact models (masses × shares) [-]
+    """
+
+    designs: tuple[LPVDesign, LPVDesign]
+    gamma: np.ndarray
+    blend_shares: np.ndarray
+    blend_affine_radius: np.ndarray
+    blend_exact_radius: np.ndarray
+
+    def gains(self, m: float) -> tuple[np.ndarray, np.ndarray]:
+        """(Ka, Kb) at mass ``m`` [kg], each (2, 6)."""
+        return self.designs[0].gain(m), self.designs[1].gain(m)
+
+
+def design_lpv_x5(spec: CraneSpec, dt: float, p_c: float, alpha: float, weights: Weights, n_check: int = 13,
+                  n_grid: int = 500, gamma_margin: float = 1.05) -> LPVx5Design:
+    """The pair of x5 LPV designs (:func:`design_lpv` with ``weights`` and ``pmin`` = 0, 1) and the blend
+    checks (see :class:`LPVx5Design`).
+
+    Parameters
+    ----------
+    spec, dt, p_c, alpha, weights, n_check, gamma_margin : see :func:`design_lpv`
+    n_grid : points of the dense affine-model grid check of each design and of the blend [-]
+    """
+    des = tuple(design_lpv(spec, dt, p_c, alpha, n_check, weights, c, gamma_margin, n_grid) for c in (0, 1))
+    shares = np.linspace(0.0, 1.0, 11)
+    lo, hi = spec.mass_range
+    A0, A1, B, r_lo, r_hi = _lpv_system(spec, dt, p_c)
+    rho = np.linspace(r_lo, r_hi, n_grid)
+    aff = []
+    for wa in shares:
+        aff.append(max(np.abs(np.linalg.eigvals(A0 + r * A1 - B @ (wa * des[0].certificate.gain(r) + (1 - wa)
+                                                                  * des[1].certificate.gain(r)))).max()
+                       for r in rho))
+    ex = np.zeros((n_check, shares.size))
+    for i, m in enumerate(np.geomspace(lo, hi, n_check)):
+        A, Bm = _augment_integrator(*design_model(spec, m, dt, p_c), dt)
+        for j, wa in enumerate(shares):
+            K = wa * des[0].gain(m) + (1 - wa) * des[1].gain(m)
+            ex[i, j] = np.abs(np.linalg.eigvals(A - Bm @ K)).max()
+    return LPVx5Design(des, np.array([d.certificate.gamma for d in des]), shares, np.asarray(aff), ex)
 
 
 def loop_poles(spec: CraneSpec, K: np.ndarray, m: float, dt: float, p_c: float) -> np.ndarray:

@@ -106,11 +106,11 @@ def fig_inertia(inertia: dict[str, Any]):
 
 
 def fig_sequence(inertia: dict[str, Any]):
-    """Operator sequence with a changing mass: the three controllers."""
+    """Operator sequence with a changing mass: the four controllers."""
     sq = inertia["sequence"]
     t = np.asarray(sq["time"])
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    for k in ("fixed LQIreset", "LPV", "GS LQIreset"):
+    for k in ("fixed LQIreset", "LPV", "GS LQIreset", "LPV (no x5)"):
         axes[0].plot(t, np.asarray(sq[k]) / DEG, lw=0.9, label=k)
     axes[0].plot(t, np.asarray(sq["omega_ref"]) / DEG, "k--", label="reference")
     axes[0].set_ylabel("[deg/s]")
@@ -134,10 +134,20 @@ def write_report(res: Any, spec: CraneSpec, out: Path) -> Path:
     rep.table([{k: ("yes" if v is True else "NO" if v is False else v) for k, v in r.items()}
                for r in getattr(res, "findings", [])], "Findings", "findings.csv")
     rep.heading("Designs")
-    lp = res.design["lpv"]
-    rep.text(f"LPV (ρ = 1/m): solver {lp['status']}, α = {lp['alpha']:.4g}, smallest vertex-LMI eigenvalue "
-             f"{min(lp['lmi_min_eig']):.3g}; worst closed-loop spectral radius {lp['affine_grid_worst_radius']:.5f} "
-             f"on the affine model grid and {lp['exact_grid_worst_radius']:.5f} on exact discretisations.")
+    lp, lr = res.design["lpv"], res.design["lpv_ref"]
+    rep.text("LPV (ρ = 1/m) with the lowest-pressure state x5: one ℓ2 design per x5 linearisation (input "
+             "disturbance to the Bryson-weighted states and openings of the LQ designs, x5 penalised; LMIs solved "
+             "with a diagonal state scaling; bound fixed at 1.05 × its minimum, LMI margin maximised), blended "
+             f"by the controller like LQpmin. Solver {lp['status']}, α = {lp['alpha']:.4g}, certified ℓ2 bounds "
+             + ", ".join(f"{g:.4g}" for g in lp["gamma"]) + f", smallest vertex-LMI eigenvalue "
+             f"{min(lp['lmi_min_eig']):.3g} (scaled coordinates); worst closed-loop spectral radius "
+             f"{lp['affine_grid_worst_radius']:.5f} on the affine model grid and {lp['exact_grid_worst_radius']:.5f} "
+             "on exact discretisations, over both designs and their blends at the shares "
+             f"{lp['blend_shares'][0]:.3g} … {lp['blend_shares'][-1]:.3g} (the blend has no common-Lyapunov "
+             "certificate of its own; it is checked on that grid).")
+    rep.text(f"Reference LPV (no x5): stabilising LMIs only (margin maximised), solver {lr['status']}, smallest "
+             f"vertex-LMI eigenvalue {min(lr['lmi_min_eig']):.3g}; worst spectral radius "
+             f"{lr['affine_grid_worst_radius']:.5f} (affine grid), {lr['exact_grid_worst_radius']:.5f} (exact).")
     rep.text("Poles of the gains as simulated: the LQIreset designs with the lowest-pressure state x5 are blended "
              "between its two linearisations by the share of ∂x5/∂p1 at the reference pressures (as the "
              "controller does at the operating point); 'fixed LQIreset (no x5)' is the same LQI design without the "
@@ -160,20 +170,33 @@ def write_report(res: Any, spec: CraneSpec, out: Path) -> Path:
              "supply pressure on the piston side (acceleration limit of the plant).")
     rep.table(res.inertia["rows"], "Step and release at constant masses", "inertia_range.csv")
     lpv_rows = [r for r in res.inertia["rows"] if r["controller"] == "LPV"]
+    ref_rows = [r for r in res.inertia["rows"] if r["controller"] == "LPV (no x5)"]
+    gs_rows = {r["mass_kg"]: r for r in res.inertia["rows"] if r["controller"] == "GS LQIreset"}
     cav = [r for r in lpv_rows if r["cavitation_s"] > 0.0]
+    cav_ref = [r for r in ref_rows if r["cavitation_s"] > 0.0]
     if cav:
-        rep.text("Caveat — the LPV controller cavitates: its LMI synthesis certifies stability (spectral radius "
-                 "bound) only and has no lowest-pressure state x5, so nothing keeps the expanding chamber's pressure "
-                 "up when braking the heavier masses: " + "; ".join(
+        rep.text("Caveat — the LPV controller cavitates: " + "; ".join(
+            f"{r['mass_kg']:.3g} kg: p_min {r['p_min_bar']:.3g} bar, cavitation {r['cavitation_s']:.3g} s"
+            for r in cav) + ".")
+    elif lpv_rows:
+        rep.text("The LPV with x5 does not cavitate: min pressure " + ", ".join(
+            f"{r['p_min_bar']:.3g} bar at {r['mass_kg']:.3g} kg" for r in lpv_rows) + ". It is not slower than "
+            "the gain-scheduled LQIreset (settling ratio LPV / GS " + ", ".join(
+                f"{r['settling_s'] / gs_rows[r['mass_kg']]['settling_s']:.3g}" for r in lpv_rows
+                if r["mass_kg"] in gs_rows) + "), so the source's 'LPV is slower' is judged on the reference "
+            "LPV (no x5); at the minimum mass it rings after the release (see the findings' caveat).")
+    if cav_ref:
+        rep.text("Caveat — the reference LPV (no x5) cavitates: its LMI synthesis certifies stability (spectral "
+                 "radius bound) only and has no lowest-pressure state, so nothing keeps the expanding chamber's "
+                 "pressure up when braking the heavier masses: " + "; ".join(
                      f"{r['mass_kg']:.3g} kg: p_min {r['p_min_bar']:.3g} bar, cavitation {r['cavitation_s']:.3g} s"
-                     for r in cav) + ". The LQ-based designs carry x5 through a pressure-dependent blend of two "
-                 "linearisations, which is not part of this LPV synthesis (one affine K(ρ)); an ℓ2-bounded LPV "
-                 "variant penalising both chamber pressures was tried during development and still cavitated from "
-                 "2e6 kg, so it is not used. Read the LPV rows above as stable but not cavitation-free.")
+                     for r in cav_ref) + ". A single ℓ2 LPV design penalising both chamber pressures (no x5 blend) "
+                 "also cavitated from 2e6 kg during development.")
     if res.inertia.get("small_step_rows"):
         rep.table(res.inertia["small_step_rows"], "Small lever step above the design mass (no valve or pressure "
                   "limit reached)", "small_step.csv")
-    rep.figure(fig_inertia(res.inertia), "inertia", "Fixed LQIreset, LPV and gain-scheduled LQIreset")
+    rep.figure(fig_inertia(res.inertia), "inertia", "Fixed LQIreset, LPV (with x5), gain-scheduled LQIreset "
+               "and LPV (no x5)")
     rep.table(res.inertia["sequence_rows"], "Operator sequence with the mass changing max → min → max",
               "sequence.csv")
     rep.figure(fig_sequence(res.inertia), "sequence", "Operator sequence, changing mass")

@@ -686,11 +686,7 @@ def linear_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, x0: Any, *,
         raise ConfigError(f"revolutions: expected an integer >= 1, found {revolutions!r}")
     A, B, _, _, w = linear_periodic(plant, turbine, design.wind, n_fine, design.inflow if inflow is None else inflow)
     Q, R = _weights(plant, weights)
-    n = design.K.shape[0]
-    s = np.arange(n_fine) * n / n_fine
-    i0 = np.floor(s).astype(int) % n
-    a = (s - np.floor(s))[:, None, None]
-    K = design.K[i0] * (1 - a) + design.K[(i0 + 1) % n] * a
+    K = _gains_on_grid(design, n_fine)
     Acl = A - np.einsum("kij,kjl->kil", B, K)
     L = Q + np.einsum("kji,jl,klm->kim", K, R, K)
     h2 = 2.0 * (_TWO_PI / w) / n_fine  # RK4 step [s]; samples k, k+1, k+2 are its start, midpoint and end
@@ -709,6 +705,15 @@ def linear_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, x0: Any, *,
             J += (h2 / 6.0) * (cost(Xc, k) + 2 * cost(x2, m) + 2 * cost(x3, m) + cost(x4, e))
             Xc = Xc + (h2 / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
     return J
+
+
+def _gains_on_grid(design: IPCDesign, n_fine: int) -> np.ndarray:
+    """The design's gains linearly interpolated (periodically) onto ψ_k = 2πk/n_fine, shape (n_fine, 3, 10)."""
+    n = design.K.shape[0]
+    s = np.arange(n_fine) * n / n_fine
+    i0 = np.floor(s).astype(int) % n
+    a = (s - np.floor(s))[:, None, None]
+    return design.K[i0] * (1 - a) + design.K[(i0 + 1) % n] * a
 
 
 def forced_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dict[str, float] | None = None,
@@ -731,11 +736,7 @@ def forced_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, *, weights: di
     A, B, x_ref, u_ref, w = linear_periodic(plant, turbine, design.wind, n_fine, "sheared")
     X = periodic_trim(plant, turbine, design.wind, n_fine)[0]
     Q, R = _weights(plant, weights)
-    n = design.K.shape[0]
-    s = np.arange(n_fine) * n / n_fine
-    i0 = np.floor(s).astype(int) % n
-    a = (s - np.floor(s))[:, None, None]
-    K = design.K[i0] * (1 - a) + design.K[(i0 + 1) % n] * a
+    K = _gains_on_grid(design, n_fine)
     # δ = x̄ − x̄*(ψ): δ̇ = (A − BK) δ + B v(ψ),  v = u_d − β* − K (x̄* − x̄_d);  y = δ + x̄* − x̄_ref,  u − β* = v − Kδ
     v = (design.u_trim - u_ref)[None] - np.einsum("kij,kj->ki", K, X - design.x_trim[None])
     M = np.zeros((n_fine, 11, 11))  # augmented [δ; 1]

@@ -67,7 +67,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from windcontrol.errors import ConfigError, DesignError
-from windcontrol.linear.operating import bisect
+from windcontrol.linear.operating import bisect, lerp_uniform
 from windcontrol.models import aero
 
 __all__ = ["BaselineSettings", "BaselineParams", "BaselineState", "BaselineController", "baseline_controller"]
@@ -272,8 +272,7 @@ class BaselineController:
         q_e = jnp.where(first, q_a, state.torque_cmd)   # assume torque balance at the first step
         v_i = v_i + self.dt * p.wse_gamma / p.inertia * (q_e - q_a)
         v_f = jnp.where(first, v_hat, p.wind_alpha * state.wind_f + (1.0 - p.wind_alpha) * v_hat)
-        floor = jnp.maximum(p.pitch_min, _lerp_uniform(p.ps_pitch, p.ps_wind0, p.ps_dwind, v_f))
-        return v_i, v_f, floor
+        return v_i, v_f, _pitch_floor(p, v_f)
 
     # -- helpers -----------------------------------------------------------------------------------------
     def operating_point(self, wind: float, peak_shaving: bool = True) -> tuple[float, float, float]:
@@ -313,16 +312,6 @@ def _schedule(p: BaselineParams, beta: Array) -> tuple[Array, Array]:
     return kp[0] + w * (kp[1] - kp[0]), ki[0] + w * (ki[1] - ki[0])
 
 
-def _lerp_uniform(table: Array, x0: Array, dx: Array, x: Array) -> Array:
-    """Linear interpolation of ``table`` on the uniform grid x0 + k dx (clamped at its ends)."""
-    n = table.shape[0]
-    s = jnp.clip((x - x0) / dx, 0.0, n - 1.0)
-    i = jnp.minimum(jnp.floor(s).astype(jnp.int32), n - 2)
-    w = s - i
-    v = jax.lax.dynamic_slice(table, (i,), (2,))
-    return v[0] + w * (v[1] - v[0])
-
-
 def torque_law(p: BaselineParams, omega: Array, beta_prev: Array, pitch_floor: Array | None = None) -> Array:
     """Generator torque command [N m] at filtered generator speed ``omega`` [rad/s] (low-speed side), blended to
     constant power as the previous pitch command ``beta_prev`` [rad] rises above the minimum pitch
@@ -347,7 +336,7 @@ def _pitch_floor(p: BaselineParams, wind: Array) -> Array:
     """Minimum pitch [rad] at (estimated) wind [m/s]: the peak-shaving table, at least ``p.pitch_min``."""
     if p.ps_pitch is None:
         return p.pitch_min + 0.0 * wind
-    return jnp.maximum(p.pitch_min, _lerp_uniform(p.ps_pitch, p.ps_wind0, p.ps_dwind, wind))
+    return jnp.maximum(p.pitch_min, lerp_uniform(p.ps_pitch, p.ps_wind0, p.ps_dwind, wind))
 
 
 @jax.jit

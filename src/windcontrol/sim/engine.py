@@ -580,12 +580,8 @@ def _prepare(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_pl
                               "initial_plant_state), found None")
         x0, u0_c = init(plant, float(wind_arr[0, 0]))
         u0 = u0_c if u0 is None else u0
-    x0 = np.asarray(x0, dtype=float).reshape(-1)
-    if x0.shape != (plant.n_states,) or not np.all(np.isfinite(x0)):
-        raise ConfigError(f"x0: expected {plant.n_states} finite values {list(plant.state_names)}, found {x0}")
-    u0 = np.zeros(plant.n_inputs) if u0 is None else np.asarray(u0, dtype=float).reshape(-1)
-    if u0.shape != (plant.n_inputs,) or not np.all(np.isfinite(u0)):
-        raise ConfigError(f"u0: expected {plant.n_inputs} finite values {list(plant.input_names)}, found {u0}")
+    x0 = _check_vector(x0, plant.state_names, "x0")
+    u0 = np.zeros(plant.n_inputs) if u0 is None else _check_vector(u0, plant.input_names, "u0")
     sset = SensorSet.build(meas_names, sensors)
     cmd_names = tuple(controller.command_names)
     if actuators is not None:
@@ -718,11 +714,11 @@ def _take(dyn: _Dyn, in_axes: _Dyn, idx: np.ndarray) -> _Dyn:
                   for v, ax in zip(dyn, in_axes, strict=True)])
 
 
-def _check_vector(row: Any, n: int, name: str, plant: Plant) -> np.ndarray:
-    names = plant.state_names if name.startswith("x0") else plant.input_names
-    v = np.asarray(row, dtype=float).reshape(-1)
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise ConfigError(f"{name}: expected {n} finite values {list(names)}, found {np.asarray(row).tolist()}")
+def _check_vector(value: Any, names: Sequence[str], field_name: str) -> np.ndarray:
+    """``value`` as a flat float vector of one finite entry per name, else ConfigError naming ``field_name``."""
+    v = np.asarray(value, dtype=float).reshape(-1)
+    if v.shape != (len(names),) or not np.all(np.isfinite(v)):
+        raise ConfigError(f"{field_name}: expected {len(names)} finite values {list(names)}, found {v}")
     return v
 
 
@@ -864,9 +860,9 @@ def simulate_batch(plant: Plant, controller: Any, wind: Any, *, duration: float,
         keys = jnp.stack([jax.random.PRNGKey(s) for s in seed_list])
         dyn = dyn._replace(key=keys[jnp.asarray(s_idx)])
         axes["key"] = 0
-    for name, rows, n in (("x0", x0_list, plant.n_states), ("u0", u0_list, plant.n_inputs)):
+    for name, rows, names in (("x0", x0_list, plant.state_names), ("u0", u0_list, plant.input_names)):
         if rows is not None:
-            arr = np.stack([_check_vector(r, n, f"{name}[{i}]", plant) for i, r in enumerate(rows)])
+            arr = np.stack([_check_vector(r, names, f"{name}[{i}]") for i, r in enumerate(rows)])
             dyn = dyn._replace(**{name: jnp.asarray(arr[s_idx])})
             axes[name] = 0
     if plist is not None:

@@ -569,7 +569,7 @@ class PeriodicGainController:
         return params[2], jnp.zeros(())
 
     def step(self, params: Any, state: Any, measurement: Array, t: Array) -> tuple[Any, Array]:
-        K, xs, us, lim = (jnp.asarray(a) for a in params)  # the engine may pass them baked in as numpy constants
+        K, xs, us, lim = params
         n = K.shape[0]
         s = jnp.mod(measurement[0], _TWO_PI) * n / _TWO_PI
         i = jnp.floor(s).astype(jnp.int32) % n

@@ -44,9 +44,7 @@ def main() -> None:
             wall = time.monotonic() - t0
             s = emu.stats.summary()
             rows.append((rate, s, (_cpu() - c0) / wall, (_proc_cpu(proc.pid) - r0) / wall))
-            emu.close()
-            for d in (emu.drive, emu.current_meter, emu.voltage_meter):
-                d.close()
+            emu.shutdown()
         ctl.reset()
         d = MentorDrive(ports["drive"], timeout=0.05, framing="8N1")
         d.setup()

@@ -26,6 +26,7 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -44,7 +45,7 @@ from windcontrol.errors import ConfigError, DeviceError, SafetyTrip
 from windcontrol.models.generator import PmsgCircuit
 
 __all__ = ["EmulatorConfig", "CqCurve", "Emulator", "LoopStats", "LoopProcessSpec", "run_emulator_process",
-           "build_emulator", "start_emulator_process", "LOG_SIGNALS", "COMMANDS"]
+           "build_emulator", "record_run", "start_emulator_process", "LOG_SIGNALS", "COMMANDS"]
 
 log = logging.getLogger(__name__)
 
@@ -579,6 +580,15 @@ class Emulator:
         self._run_logs_closing = []
         self._sock.close()
 
+    def shutdown(self) -> None:
+        """:meth:`close`, then close the devices too (the end of a loop's life)."""
+        try:
+            self.close()
+        finally:
+            for dev in (self.drive, self.current_meter, self.voltage_meter):
+                if dev is not None:
+                    dev.close()
+
 
 @dataclass(frozen=True)
 class LoopProcessSpec:
@@ -639,10 +649,33 @@ def run_emulator_process(spec: LoopProcessSpec) -> None:
         emu.run(spec.duration, stop)
         log.info("loop stopped: %s", emu.stats.summary())
     finally:
-        emu.close()
-        for dev in (emu.drive, emu.current_meter, emu.voltage_meter):
-            if dev is not None:
-                dev.close()
+        emu.shutdown()
+
+
+def record_run(spec: LoopProcessSpec, seconds: float, *, on_tick: Callable[[Emulator, dict], None] | None = None,
+               after_setup: Callable[[], None] | None = None) -> tuple[list[dict], Emulator]:
+    """One loop run in this process with every sample recorded (studies, the tuning assistant, tests).
+
+    Builds the loop from ``spec``, sets the devices up, calls ``after_setup()`` (e.g. to place a virtual rig's
+    shaft), runs for ``seconds`` [s] calling ``on_tick(emulator, sample)`` after each tick, then zeroes the torque
+    and closes the devices (also on error). Returns the samples and the closed emulator (stats, inertias).
+    """
+    emu = build_emulator(spec)
+    out: list[dict] = []
+
+    def tick(e: Emulator, sample: dict) -> None:
+        out.append(dict(sample))
+        if on_tick is not None:
+            on_tick(e, sample)
+
+    try:
+        emu.setup()
+        if after_setup is not None:
+            after_setup()
+        emu.run(seconds, on_tick=tick)
+    finally:
+        emu.shutdown()
+    return out, emu
 
 
 def _startup_failed(spec: LoopProcessSpec, exc: Exception) -> None:

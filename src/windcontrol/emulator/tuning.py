@@ -316,20 +316,17 @@ def torque_error(sample: dict[str, Any], j_rig: float, accel_in_measured: bool =
 
 def _run_trial(turbine: str, ports: dict[str, str], rig_control: Any, s: TuningSettings, omega0: float,
                kp: float, ki: float, seconds: float) -> Trial:
-    from windcontrol.emulator.loop import EmulatorConfig, LoopProcessSpec, build_emulator
+    from windcontrol.emulator.loop import EmulatorConfig, LoopProcessSpec, record_run
 
     if rig_control is not None:
         rig_control.reset()
         rig_control.set("load", s.load)
     cfg = EmulatorConfig(period=s.period, wind=s.wind, kp=kp, ki=ki, pi_limit=s.pi_limit,
                          inertia_emulation=s.inertia_emulation, compensation=True, io_timeout=s.io_timeout)
-    emu = build_emulator(LoopProcessSpec(turbine, ports, cfg))
-    out: list[dict] = []
     back_at = s.analyse_from + 0.5 * (seconds - s.analyse_from)
     state = {"up": False, "down": False}
 
     def tick(e: Any, sample: dict) -> None:
-        out.append(dict(sample))
         if s.wind_step > 0 and not state["up"] and sample["t"] >= s.analyse_from:
             e.set_wind(s.wind + s.wind_step)
             state["up"] = True
@@ -337,16 +334,8 @@ def _run_trial(turbine: str, ports: dict[str, str], rig_control: Any, s: TuningS
             e.set_wind(s.wind)
             state["down"] = True
 
-    try:
-        emu.setup()
-        if rig_control is not None:
-            rig_control.set("omega", omega0)
-        emu.run(seconds, on_tick=tick)
-    finally:
-        emu.close()
-        for dev in (emu.drive, emu.current_meter, emu.voltage_meter):
-            if dev is not None:
-                dev.close()
+    place = (lambda: rig_control.set("omega", omega0)) if rig_control is not None else None
+    out, emu = record_run(LoopProcessSpec(turbine, ports, cfg), seconds, on_tick=tick, after_setup=place)
     t = np.array([x["t"] for x in out])
     err = np.array([torque_error(x, emu.J_rig, cfg.accel_in_measured) for x in out])
     m = t >= s.analyse_from

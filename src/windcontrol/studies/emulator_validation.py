@@ -208,26 +208,12 @@ class _Bench:
 
     def _run_once(self, load: float, seconds: float, omega0: float, config: Any,
                   on_tick: Callable[[Any, dict], None] | None) -> list[dict]:
-        from windcontrol.emulator.loop import LoopProcessSpec, build_emulator
+        from windcontrol.emulator.loop import LoopProcessSpec, record_run
 
         self.ctl.reset()
         self.ctl.set("load", load)
-        emu = build_emulator(LoopProcessSpec(self.turbine, self.ports, config))
-        out: list[dict] = []
-
-        def tick(e: Any, s: dict) -> None:
-            out.append(dict(s))
-            if on_tick is not None:
-                on_tick(e, s)
-
-        try:
-            emu.setup()
-            self.ctl.set("omega", omega0)
-            emu.run(seconds, on_tick=tick)
-        finally:
-            emu.close()
-            for dev in (emu.drive, emu.current_meter, emu.voltage_meter):
-                dev.close()
+        out, _ = record_run(LoopProcessSpec(self.turbine, self.ports, config), seconds, on_tick=on_tick,
+                            after_setup=lambda: self.ctl.set("omega", omega0))
         return out
 
 

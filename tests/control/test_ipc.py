@@ -18,7 +18,52 @@ from windcontrol.errors import ConfigError, DesignError
 
 @pytest.fixture(scope="module")
 def cyclic(nrel5mw):
+    """The comparison as shipped: every design with the closed-loop periodic feed-forward (the default)."""
     return ipc.compare_cyclic(nrel5mw, 16.0, duration=30.0)
+
+
+@pytest.fixture(scope="module")
+def feedback_only(nrel5mw):
+    """The four designs without feed-forward (their gains are those of ``feedforward="trim"`` too: both linearise
+    about the constant-pitch trim), for the transient LQ criterion they minimise."""
+    plant = ipc.ipc_plant(nrel5mw)
+    return plant, {m: getattr(ipc, f"{m}_lqr")(plant, nrel5mw, 16.0, feedforward="none")
+                   for m in ("collective", "periodic", "sampled", "averaged")}
+
+
+def _lifted_forced_optimum(plant, turbine, wind, n_steps):
+    """Independent reference for the optimum of the forced linear problem (:func:`ipc.forced_lq_cost`): ZOH
+    discretisation of A(ψ), B(ψ) about the periodic trim over one revolution in ``n_steps`` steps, the periodicity
+    δ_N = δ_0 eliminated, and the revolution's cost Σ h[(δ_j + r_j)ᵀQ(δ_j + r_j) + v_jᵀRv_j] (r the trim's offset
+    from the set point) minimised over all n_steps·3 inputs as one linear least-squares problem (numpy's lstsq) —
+    no Riccati equation, no costate. Returns the mean cost rate [1/s]."""
+    A, B, x_ref, _, w = ipc.linear_periodic(plant, turbine, wind, n_steps, "sheared")
+    r = ipc.periodic_trim(plant, turbine, wind, n_steps)[0] - x_ref[None]
+    Q, R = ipc._weights(plant, None)
+    n, m, T = 10, 3, 2 * math.pi / w
+    h = T / n_steps
+    Phi, Gam, rows = np.eye(n), np.zeros((n, n_steps * m)), []
+    for j in range(n_steps):
+        rows.append((Phi.copy(), Gam.copy()))
+        M = np.zeros((n + m, n + m))
+        M[:n, :n], M[:n, n:] = A[j] * h, B[j] * h
+        E = scipy.linalg.expm(M)
+        Gam = E[:n, :n] @ Gam
+        Gam[:, j * m:(j + 1) * m] += E[:n, n:]
+        Phi = E[:n, :n] @ Phi
+    S = np.linalg.solve(np.eye(n) - Phi, Gam)  # δ_0 = S V
+    Lq, Lr = np.diag(np.sqrt(np.diag(Q))), np.diag(np.sqrt(np.diag(R)))  # both diagonal
+    blocks, rhs = [], []
+    for j, (Pj, Gj) in enumerate(rows):
+        blocks.append(math.sqrt(h) * Lq @ (Pj @ S + Gj))
+        rhs.append(-math.sqrt(h) * Lq @ r[j])
+        E = np.zeros((m, n_steps * m))
+        E[:, j * m:(j + 1) * m] = np.eye(m)
+        blocks.append(math.sqrt(h) * Lr @ E)
+        rhs.append(np.zeros(m))
+    Amat, b = np.vstack(blocks), np.concatenate(rhs)
+    V = np.linalg.lstsq(Amat, b, rcond=None)[0]
+    return float(np.sum((Amat @ V - b) ** 2)) / T
 
 
 def _lifted_periodic_riccati(plant, turbine, wind, n_steps, inflow="sheared"):
@@ -108,16 +153,15 @@ def test_sheared_design_model_jacobians(nrel5mw):
     assert (np.abs(A - Au) / np.where(sc > 0, sc, 1.0)).max() > 0.05
 
 
-def test_periodic_riccati_is_the_lifted_dare_solution(cyclic, nrel5mw):
+def test_periodic_riccati_is_the_lifted_dare_solution(feedback_only, nrel5mw):
     """(a) really is the periodic LQ solution of the sheared design model: P(0) from the backward Riccati
     integration equals the DARE solution of the lifted one-revolution problem (scipy). The lifting's
     ZOH/rectangle discretisation is O(h): seen 0.25 % at 144 (0.13 % at 288 steps without tilt), so 0.5 % at 144
     steps (288 would double the test time: the DARE has 864 inputs); and the check discriminates: the averaged
     design's P is 0.74 % away, more than 2.5x further than the periodic one (seen 2.9x with the default 5° tilt,
     3.3x without; the O(h) lifting error bounds the ratio at this step)."""
-    plant = ipc.ipc_plant(nrel5mw)
+    plant, d = feedback_only
     P_lift = _lifted_periodic_riccati(plant, nrel5mw, 16.0, 144)
-    d = cyclic["designs"]
     scale = np.abs(P_lift).max()
     err_a = np.abs(d["periodic"].P[0] - P_lift).max() / scale
     err_c = np.abs(d["averaged"].P[0] - P_lift).max() / scale
@@ -125,71 +169,123 @@ def test_periodic_riccati_is_the_lifted_dare_solution(cyclic, nrel5mw):
     assert err_c > 2.5 * err_a
 
 
-def test_lq_cost_periodic_optimal_sampled_near_averaged_slightly_worse(cyclic, nrel5mw):
-    """On the criterion the designs minimise (LQ cost of the linear periodic model about the sheared-inflow trim,
-    from 8 seeded initial deviations): (a)'s simulated cost is x₀ᵀP(0)x₀ (RK4 + gain-table interpolation: 0.1 %
-    tolerance); no other feedback law can do better (per sample, up to that 0.1 %) — including (a) designed on the
-    uniform-inflow model (seen +0.62 %); (b) is within 0.5 % of (a) in total (seen 0.06 %), (c) is worse by more
-    than 0.5 % and less than 10 % (seen 1.4 %), collective by more than 20 % (seen 43 %). Default plant: 5° rotor
-    up-tilt (without tilt: +0.55 %, 0.07 %, 1.7 %, 45 %)."""
-    m, X0 = cyclic["metrics"], cyclic["initial_deviations"]
-    P0 = cyclic["designs"]["periodic"].P[0]
-    exact = np.einsum("ni,ij,nj->n", X0, P0, X0)
-    ja = m["periodic"]["linear_cost"]
-    np.testing.assert_allclose(ja, exact, rtol=1e-3)
-    plant = ipc.ipc_plant(nrel5mw)
-    a_uniform = ipc.periodic_lqr(plant, nrel5mw, 16.0, inflow="uniform")
+def test_lq_cost_periodic_optimal_sampled_near_averaged_slightly_worse(feedback_only, nrel5mw):
+    """On the transient criterion (LQ cost of the linear periodic model about the sheared-inflow trim, from 8 seeded
+    initial deviations; the gains of ``feedforward="none"`` and ``"trim"``): (a)'s simulated cost is x₀ᵀP(0)x₀
+    (RK4 + gain-table interpolation: 0.1 % tolerance); no other feedback law can do better (per sample, up to that
+    0.1 %) — including (a) designed on the uniform-inflow model (seen +0.62 %); (b) is within 0.5 % of (a) in total
+    (seen 0.06 %), (c) is worse by more than 0.5 % and less than 10 % (seen 1.4 %), collective by more than 20 %
+    (seen 43 %). Default plant: 5° rotor up-tilt (without tilt: +0.55 %, 0.07 %, 1.7 %, 45 %)."""
+    plant, d = feedback_only
+    scale = np.array([0.05, *[math.radians(1.0)] * 3, *[0.1] * 3, *[0.2] * 3])
+    X0 = np.random.default_rng(0).normal(size=(8, 10)) * scale
+    cost = {k: ipc.linear_lq_cost(v, plant, nrel5mw, X0) for k, v in d.items()}
+    ja = cost["periodic"]
+    np.testing.assert_allclose(ja, np.einsum("ni,ij,nj->n", X0, d["periodic"].P[0], X0), rtol=1e-3)
+    a_uniform = ipc.periodic_lqr(plant, nrel5mw, 16.0, inflow="uniform", feedforward="none")
     ju = ipc.linear_lq_cost(a_uniform, plant, nrel5mw, X0, inflow="sheared")
-    for j in (m["sampled"]["linear_cost"], m["averaged"]["linear_cost"], m["collective"]["linear_cost"], ju):
+    for j in (cost["sampled"], cost["averaged"], cost["collective"], ju):
         assert np.all(j >= ja * (1 - 1e-3))
     assert np.sum(ju) / np.sum(ja) - 1 > 1e-3  # the uniform design really is a different law on this model
-    tot = {k: float(np.sum(m[k]["linear_cost"])) for k in m}
+    tot = {k: float(np.sum(v)) for k, v in cost.items()}
     assert tot["sampled"] / tot["periodic"] - 1 < 5e-3
     assert 5e-3 < tot["averaged"] / tot["periodic"] - 1 < 0.1
     assert tot["collective"] / tot["periodic"] - 1 > 0.2
 
 
-def test_periodic_and_sampled_give_near_identical_loads(cyclic):
-    """Non-linear run in sheared wind with tower shadow and 5° up-tilt: (a) and (b) within 1 % in 1P p2p (seen
-    0.03 %; 0.05 % without tilt) and in the forced-run LQ cost."""
+def test_trim_feedforward_is_the_forced_linear_optimum(feedback_only, nrel5mw):
+    """(a) with ``feedforward="trim"`` (periodic Riccati + periodic costate about the constant-pitch trim) reaches
+    the optimum of the forced linear problem: its :func:`ipc.forced_lq_cost` equals the lifted least-squares optimum
+    over all input sequences (144 ZOH steps; O(h) discretisation, seen 4e-5 relative; 5e-4 tolerance). Every other
+    law is above it: (b)/(c) with the same kind of feed-forward (seen +0.04 % / +0.11 %), the feedback-only (a)
+    (seen 4.1x: the Riccati gains alone leave the periodic forcing unanswered)."""
+    plant, d0 = feedback_only
+    opt = _lifted_forced_optimum(plant, nrel5mw, 16.0, 144)
+    d = {m: getattr(ipc, f"{m}_lqr")(plant, nrel5mw, 16.0, feedforward="trim") for m in ("periodic", "averaged",
+                                                                                        "sampled")}
+    # the feed-forward leaves K alone (up to the Riccati tolerance: λ's convergence takes more revolutions; seen 5e-10)
+    np.testing.assert_allclose(d["periodic"].K, d0["periodic"].K, rtol=0, atol=1e-7 * np.abs(d0["periodic"].K).max())
+    fa = ipc.forced_lq_cost(d["periodic"], plant, nrel5mw)
+    assert fa == pytest.approx(opt, rel=5e-4)
+    assert ipc.forced_lq_cost(d["averaged"], plant, nrel5mw) > opt * (1 + 5e-4)
+    assert ipc.forced_lq_cost(d["sampled"], plant, nrel5mw) > fa
+    assert ipc.forced_lq_cost(d0["periodic"], plant, nrel5mw) > 3.0 * opt
+
+
+def test_closed_loop_feedforward_is_stationary_on_the_nonlinear_orbit(cyclic, feedback_only, nrel5mw):
+    """With ``feedforward="closed-loop"`` (a) is re-linearised about its own closed-loop periodic orbit until its
+    feed-forward settles (seen 5 iterations to 1.6e-9 rad); at that fixed point it satisfies the first-order
+    conditions of the non-linear periodic problem, so on the orbit's cost (:func:`ipc.orbit_metrics`, the design
+    criterion along the non-linear periodic steady state) it is below: the same design with the pitch weight scaled
+    by 0.94 and 1.06 (seen +0.10 % / +0.05 %), (b) and (c) (+0.12 % / +0.10 %), the one-shot ``"trim"`` feed-forward
+    (+1.0 %) and feedback only (3.9x). The orbit is deterministic (Newton shooting to 1e-10), so these sub-percent
+    margins are not noise; the closed-loop design's gains differ from the trim-linearised ones (> 1 % of the
+    largest)."""
+    m, trade = cyclic["metrics"], cyclic["trade_off"]
+    d = cyclic["designs"]["periodic"]
+    assert d.feedforward == "closed-loop" and 1 <= d.ff_iterations <= 20
+    ja = m["periodic"]["orbit"]["cost"]
+    assert trade[1]["cost"] == ja
+    assert trade[0]["cost"] > ja and trade[2]["cost"] > ja
+    assert m["sampled"]["orbit"]["cost"] > ja and m["averaged"]["orbit"]["cost"] > ja
+    plant, d0 = feedback_only
+    trim = ipc.periodic_lqr(plant, nrel5mw, 16.0, feedforward="trim")
+    assert ipc.orbit_metrics(trim, plant, nrel5mw)["cost"] > ja * 1.002
+    assert ipc.orbit_metrics(d0["periodic"], plant, nrel5mw)["cost"] > 2.0 * ja
+    assert np.abs(d.K - d0["periodic"].K).max() > 0.01 * np.abs(d0["periodic"].K).max()
+
+
+def test_orbit_metrics_match_the_simulation(cyclic):
+    """The closed-loop periodic orbit (continuous law, unclipped) against the 30 s simulation with the sampled
+    (10 ms), rate-limited controller, metrics over its second half: 1P p2p within 3 % (seen 1.0 % for (a), 0.14 %
+    collective), pitch duty within 2 % (seen 0.25 %): the orbit is the run's steady state."""
     m = cyclic["metrics"]
-    a, b = m["periodic"]["p2p_1p"], m["sampled"]["p2p_1p"]
-    assert abs(a - b) / a < 0.01
-    assert abs(m["periodic"]["lq_cost"] - m["sampled"]["lq_cost"]) / m["periodic"]["lq_cost"] < 0.01
+    for k in ("collective", "periodic", "sampled", "averaged"):
+        assert m[k]["orbit"]["p2p_1p"] == pytest.approx(m[k]["p2p_1p"], rel=0.03)
+        assert m[k]["orbit"]["pitch_duty"] == pytest.approx(m[k]["pitch_duty"], rel=0.02)
+
+
+def test_periodic_and_sampled_give_near_identical_loads(cyclic):
+    """Non-linear run in sheared wind with tower shadow and 5° up-tilt, closed-loop feed-forward: (a) and (b) within
+    3 % in 1P p2p (seen 1.2 % in the run, 1.0 % on the orbit; the residual 1P is only 4.5 % of the collective's, so
+    a small absolute difference is a larger fraction of it), within 0.5 % in pitch duty (seen 0.04 %) and in the
+    orbit cost (seen 0.12 %)."""
+    m = cyclic["metrics"]
+    a, b = m["periodic"], m["sampled"]
+    assert abs(a["p2p_1p"] - b["p2p_1p"]) / a["p2p_1p"] < 0.03
+    assert abs(a["pitch_duty"] - b["pitch_duty"]) / a["pitch_duty"] < 5e-3
+    assert abs(a["orbit"]["cost"] - b["orbit"]["cost"]) / a["orbit"]["cost"] < 5e-3
 
 
 def test_cyclic_reduces_1p_peak_to_peak_at_higher_duty(cyclic):
-    """All three cyclic designs more than halve the 1P root-moment p2p of the collective LQR (seen 0.39x, with and
-    without tilt) at more than twice its pitch duty (seen 2.9x)."""
+    """All three cyclic designs cut the 1P root-moment p2p of the collective LQR to below 0.1x (seen 0.045x with the
+    closed-loop feed-forward; 0.39x feedback only) at more than twice its pitch duty (seen 3.7x), and the total
+    p2p to below 0.15x (seen 0.07x)."""
     m = cyclic["metrics"]
     col = m["collective"]
     for k in ("periodic", "sampled", "averaged"):
-        assert m[k]["p2p_1p"] < 0.5 * col["p2p_1p"]
-        assert m[k]["p2p"] < 0.6 * col["p2p"]
+        assert m[k]["p2p_1p"] < 0.1 * col["p2p_1p"]
+        assert m[k]["p2p"] < 0.15 * col["p2p"]
         assert m[k]["pitch_duty"] > 2.0 * col["pitch_duty"]
 
 
 def test_averaged_vs_periodic_on_forced_loads(cyclic):
-    """The source found (c) slightly worse in loads, in steady wind with shear, tower shadow and rotor up-tilt.
-    With all of these (5° tilt in plant and design model, the sheared-inflow design model linearised about the
-    periodic trim) the 1P part of the trim is a deterministic forcing that none of the Riccati designs minimises:
-    (c) comes out 0.57 % *lower* in 1P p2p than (a) at 0.26 % more pitch duty (0.6 % / 0.3 % without tilt, 0.5 %
-    lower with tilt and no horizontal shear, 2.5 % lower on the uniform-inflow design model with tilt; reported in
-    the issue — tilt does not reverse the ordering, so it is not asserted). Pinned: within 2 % of (a), while the
-    gains do differ (> 3 % of the largest gain; seen 5.6 %). The forced *linear* criterion (periodic steady state
-    of the linear model about the trim, :func:`ipc.forced_lq_cost`) is an independent computation of the same
-    effect: it ranks (a)/(c) like the non-linear run's forced cost (same sign of the difference, seen −0.6 %/−0.9
-    %) and the collective law more than 3x worse than any cyclic one (seen 5.7x), so the ordering is a property
-    of the linear problem, not a non-linear artefact."""
+    """The source found (c) slightly worse in loads (steady wind, shear, tower shadow, rotor up-tilt). Here (c) is
+    slightly worse on the criterion the designs share: its orbit cost is above (a)'s by less than 1 % (seen
+    0.10 %). On the loads alone the ordering depends on how they are compared, so only bounds are asserted:
+    - at equal weights (c) is more aggressive: 1P p2p within 10 % of (a) (seen 4.5 % lower in the run, at 0.5 % more
+      duty);
+    - at equal pitch duty (on (a)'s traced load/duty trade-off) within 2 % of (a) (seen +0.48 %: slightly worse;
+      without tilt +0.26 %, but −0.27 % at half the shear, so the sign is not asserted; (b) −1.0 %);
+    - the gains differ (> 3 % of the largest gain; seen 5.6 %), so the small differences are not one law twice."""
     m = cyclic["metrics"]
-    a, c = m["periodic"]["p2p_1p"], m["averaged"]["p2p_1p"]
-    assert abs(c - a) / a < 0.02
+    a, c = m["periodic"], m["averaged"]
+    assert 0.0 < c["orbit"]["cost"] / a["orbit"]["cost"] - 1 < 0.01
+    assert abs(c["p2p_1p"] - a["p2p_1p"]) / a["p2p_1p"] < 0.1
+    assert abs(c["excess_1p_at_equal_duty"]) < 0.02
+    assert abs(m["sampled"]["excess_1p_at_equal_duty"]) < 0.02
     K = cyclic["designs"]
     assert np.abs(K["periodic"].K - K["averaged"].K).max() > 0.03 * np.abs(K["averaged"].K).max()
-    fa, fc = m["periodic"]["forced_cost"], m["averaged"]["forced_cost"]
-    assert np.sign(fc - fa) == np.sign(m["averaged"]["lq_cost"] - m["periodic"]["lq_cost"])
-    for k in ("periodic", "sampled", "averaged"):
-        assert m["collective"]["forced_cost"] > 3.0 * m[k]["forced_cost"]
 
 
 def test_rotor_as_sensor_recovers_shear(cyclic):
@@ -259,10 +355,11 @@ def test_uniform_wind_periodic_equals_averaged(nrel5mw):
     """Without shear, shadow and tilt the model is azimuth-invariant: the periodic Riccati solution is the steady
     one."""
     plant = ipc.ipc_plant(nrel5mw, shear=0.0, shear_h=0.0, shadow=0.0, tilt=0.0)
-    a = ipc.periodic_lqr(plant, nrel5mw, 16.0, n_psi=8)
-    c = ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8)
+    a = ipc.periodic_lqr(plant, nrel5mw, 16.0, n_psi=16)
+    c = ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=16)
     np.testing.assert_allclose(a.K, c.K, rtol=1e-5, atol=1e-8 * np.abs(c.K).max())
     # and the periodic trim is the constant uniform-wind trim (the shooting's Newton tolerance is 1e-10)
+    assert np.abs(a.u_ff).max() < 1e-9 and np.abs(c.u_ff).max() < 1e-9  # no offset to answer (round-off only)
     X, beta, _ = ipc.periodic_trim(plant, nrel5mw, 16.0, 8)
     xu = ipc.linear_periodic(plant, nrel5mw, 16.0, 4, "uniform")[2]
     np.testing.assert_allclose(X, np.broadcast_to(xu, X.shape), rtol=1e-8, atol=1e-9)
@@ -285,7 +382,7 @@ def test_ipc_errors(nrel5mw):
         ipc.averaged_lqr(plant, nrel5mw, 16.0, weights={"moment": math.inf})
     with pytest.raises(DesignError, match="wind"):
         ipc.averaged_lqr(plant, nrel5mw, 8.0)
-    d = ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8)
+    d = ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8, feedforward="none")
     with pytest.raises(ConfigError, match="x0"):
         ipc.linear_lq_cost(d, plant, nrel5mw, np.zeros((2, 9)))
     with pytest.raises(ConfigError, match="n_fine"):
@@ -294,3 +391,9 @@ def test_ipc_errors(nrel5mw):
         ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8, inflow="turbulent")
     with pytest.raises(ConfigError, match="n_fine"):
         ipc.forced_lq_cost(d, plant, nrel5mw, n_fine=3)
+    with pytest.raises(ConfigError, match="feedforward"):
+        ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8, feedforward="yes")
+    with pytest.raises(ConfigError, match="feedforward.*inflow='uniform'"):
+        ipc.periodic_lqr(plant, nrel5mw, 16.0, inflow="uniform")
+    with pytest.raises(ConfigError, match="substeps"):
+        ipc.periodic_lqr(plant, nrel5mw, 16.0, n_psi=8, feedforward="none")

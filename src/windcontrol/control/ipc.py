@@ -45,7 +45,7 @@ part of the trim, x̄*(ψ) − x̄_ref, is what cyclic pitch is to remove. ``inf
 earlier design model): one constant trim, that of uniform, untilted wind V (q̇* = 0, the uniform-wind β*), with
 the Jacobians taken there at the blade-local winds V_i(ψ) and the model's tilt.
 
-Gains (u = u* − K(ψ)(x̄ − x̄_ref), x̄ = x without ψ): (a) :func:`periodic_lqr` integrates the Riccati
+Gains (u = u* + u_ff(ψ) − K(ψ)(x̄ − x̄_ref), x̄ = x without ψ): (a) :func:`periodic_lqr` integrates the Riccati
 differential equation backward over revolutions until its solution is periodic; (b) :func:`sampled_lqr` solves the
 steady Riccati equation at azimuth samples and interpolates the gains; (c) :func:`averaged_lqr` solves it once for
 the matrices averaged over a revolution; :func:`collective_lqr` is the collective reference (one pitch command for
@@ -53,24 +53,28 @@ all blades).
 
 What the designs optimise, and what the numbers say
 ---------------------------------------------------
-The designs minimise the LQ criterion ∫ (x̄ᵀQx̄ + uᵀRu) dt of the linear periodic model of deviations,
-ẋ̄ = A(ψ)x̄ + B(ψ)u — the transient from an initial deviation (equivalently the mean cost under white-noise
-forcing). On it (a) is optimal among all feedback laws, so (b) and (c) cannot beat it; :func:`linear_lq_cost`
-evaluates it by simulation. The 1P loads, however, are the response to a *deterministic* periodic forcing — in
-the sheared model the offset x̄*(ψ) − x̄_ref of the trim from the set point, in the uniform model the drift
-f̄(ψ, x̄*, u*) ≠ 0 — and that forcing is in neither criterion: the Riccati gains are not optimal for it (the
-optimum would add a periodic feed-forward from the periodic costate of the forced problem, which the source's
-(a)/(b)/(c) do not have). :func:`forced_lq_cost` evaluates the forced problem on the linear sheared model (periodic
-steady state), the linear counterpart of the non-linear run of :func:`compare_cyclic`. NREL 5-MW at 16 m/s, 30 s
-run, with the source's conditions (steady wind, shear, tower shadow, 5° rotor up-tilt; plant and design model
-both tilted): on the sheared design model A(ψ) varies by ~5 % of its largest entry (~3 % without tilt), (b) is
-0.06 % and (c) 1.4 % worse than (a) on the LQ criterion, collective 43 %; in the non-linear run (a) ≈ (b), all
-cyclic designs cut the 1P root-moment p2p to ~0.39× collective at ~2.9× the pitch duty, and (c) is still 0.6 %
-*lower* in 1P p2p than (a) (the same without tilt, and without horizontal shear) — and also lower on the linear
-forced criterion, so this ordering is a property of the forced linear problem the designs do not solve, not a
-non-linear artefact (the source found (c) slightly worse). At the 16 m/s trim pitch (~11.6°) the table's c_T
-falls with λ, so the tilted rotor's advancing blade (ψ_i = π/2) carries *less* thrust: the tilt's 1P partly
-offsets that of the horizontal shear κ > 0 (collective 1P p2p 4.18 MN m with tilt, 4.29 without).
+The Riccati gains minimise the LQ criterion ∫ (x̄ᵀQx̄ + uᵀRu) dt of the linear periodic model of deviations —
+the transient from an initial deviation (:func:`linear_lq_cost`); on it (a) is optimal among all feedback laws.
+The 1P loads, however, answer a *deterministic* periodic forcing: the offset r(ψ) = x̄*(ψ) − x̄_ref of the trim from
+the set point. The optimum of that forced problem adds a periodic feed-forward from the periodic costate
+(``feedforward``, see :func:`periodic_lqr`): ``"none"`` — feedback only (the source's plain designs);
+``"trim"`` — linearised about the constant-pitch trim, (a) then reaches the optimum of :func:`forced_lq_cost`;
+``"closed-loop"`` (default) — each design re-linearised about its own non-linear closed-loop periodic orbit until
+its feed-forward settles, where (a) meets the first-order conditions of the non-linear periodic problem
+(:func:`orbit_metrics` evaluates that orbit). (b) keeps its frozen-azimuth approximation (the exosystem of the
+forcing rotates, the plant is frozen), (c) the averaged plant.
+
+NREL 5-MW at 16 m/s, the source's conditions (steady wind, shear, tower shadow, 5° rotor up-tilt; plant and
+design model both tilted): A(ψ) varies by ~5 % of its largest entry (~3 % without tilt). Feedback only, (b) is
+0.06 % and (c) 1.4 % worse than (a) on the transient criterion, collective 43 %, and all cyclic designs cut the
+1P root-moment p2p to ~0.39x collective at ~2.9x the pitch duty. With the closed-loop feed-forward the 1P p2p is
+~0.045x collective at ~3.7x the duty; on the orbit cost (b) is 0.12 % and (c) 0.10 % above (a); (a) and (b) are
+~1 % apart in 1P p2p; (c), more aggressive at equal weights, has ~4.5 % lower 1P p2p at 0.5 % more duty, and at
+*equal duty* (on (a)'s traced load/duty trade-off) +0.5 % (sign not robust: +0.3 % without tilt, −0.3 % at half
+the shear). The source found (c) slightly worse; here all three are within ~1 % by every measure, because the
+model's periodic content is small. At the 16 m/s trim pitch (~11.6°) the table's c_T falls with λ, so the
+tilted rotor's advancing blade (ψ_i = π/2) carries *less* thrust: the tilt's 1P partly offsets that of the
+horizontal shear κ > 0 (collective 1P p2p 4.18 MN m with tilt, 4.29 without).
 :func:`estimate_shear` reconstructs V_s, V_c of V(t, ψ) = V_0 + V_s sin ψ + V_c cos ψ from the blade-root moments.
 """
 
@@ -92,8 +96,8 @@ from windcontrol.models.plant import Plant
 
 __all__ = ["IPCParams", "ipc_plant", "IPCDesign", "PeriodicGainController", "linear_periodic", "periodic_lqr",
            "sampled_lqr", "averaged_lqr", "collective_lqr", "blade_load_metrics", "estimate_shear",
-           "wind_harmonics", "linear_lq_cost", "forced_lq_cost", "compare_cyclic", "periodic_trim", "IPC_WEIGHTS",
-           "DEFAULT_TILT"]
+           "wind_harmonics", "linear_lq_cost", "forced_lq_cost", "orbit_metrics", "compare_cyclic", "periodic_trim",
+           "IPC_WEIGHTS", "DEFAULT_TILT"]
 
 Array = jax.Array
 _log = logging.getLogger(__name__)
@@ -236,7 +240,10 @@ def ipc_plant(turbine: Any, *, shear: float = 0.2, shear_h: float = 0.05, shadow
 class IPCDesign:
     """Azimuth-scheduled gains ``K[j]`` (n_psi, 3, 10) [rad per state unit] on ψ_j = 2πj/n_psi, the set point
     ``x_trim`` (10,) and trim input ``u_trim`` (3,) [SI], the rotor speed [rad/s], wind [m/s], the method, its
-    Riccati solutions and the design model's ``inflow`` ("sheared" or "uniform", see :func:`linear_periodic`)."""
+    Riccati solutions, the design model's ``inflow`` ("sheared" or "uniform", see :func:`linear_periodic`), the
+    periodic feed-forward ``u_ff`` (n_psi, 3) [rad] on the same grid (zeros without one), its variant
+    ``feedforward`` and the closed-loop iterations it took (see :func:`periodic_lqr`): the law is
+    u = u* + u_ff(ψ) − K(ψ)(x̄ − x̄_trim)."""
 
     K: np.ndarray
     x_trim: np.ndarray
@@ -247,28 +254,47 @@ class IPCDesign:
     P: np.ndarray = field(repr=False, default=None)
     iterations: int = 0
     inflow: str = "sheared"
+    u_ff: np.ndarray = field(repr=False, default=None)
+    feedforward: str = "none"
+    ff_iterations: int = 0
+
+    def __post_init__(self) -> None:
+        if self.u_ff is None:
+            object.__setattr__(self, "u_ff", np.zeros((self.K.shape[0], self.K.shape[1])))
 
 
 @jax.jit
-def _jac_psi(p: IPCParams, xbars: Array, u: Array, v: Array, psis: Array) -> tuple[Array, Array]:
-    def one(psi, xbar):
+def _jac_psi(p: IPCParams, xbars: Array, us: Array, v: Array, psis: Array) -> tuple[Array, Array]:
+    """A(ψ_j), B(ψ_j) at the states ``xbars`` (n, 10) and inputs ``us`` (n, 3) along an orbit."""
+    def one(psi, xbar, u):
         f = lambda xb, uu: _ipc_f(jnp.concatenate([psi[None], xb]), uu, v[None], p)[1:]  # noqa: E731
         return jax.jacfwd(f, argnums=(0, 1))(xbar, u)
 
-    return jax.vmap(one)(psis, xbars)
+    return jax.vmap(one)(psis, xbars, us)
 
 
 _N_ORBIT = 1152  # RK4 steps per revolution of the periodic trim (divisible by 4, 8, 12, 72, 144, 288, 576)
 
 
-def _orbit(p: IPCParams, v: Array, z: Array) -> tuple[Array, Array]:
-    """One revolution of the non-linear model at constant collective pitch, integrated in the azimuth domain
-    (dx̄/dψ = f̄/ω, RK4, ``_N_ORBIT`` steps) from z = [ω, q_1..3, q̇_1..3, β] at ψ = 0; returns x̄(2π) and x̄(ψ_j)."""
-    beta = z[7] * jnp.ones(3)
+def _law(psi: Array, xb: Array, law: tuple[Array, Array, Array, Array]) -> Array:
+    """u = β* + u_ff(ψ) − K(ψ)(x̄ − x̄_ref), the tables interpolated linearly in ψ as in the controller."""
+    K, uff, xref, beta = law
+    n = K.shape[0]
+    s = jnp.mod(psi, _TWO_PI) * n / _TWO_PI
+    i = jnp.floor(s).astype(jnp.int32) % n
+    a = s - jnp.floor(s)
+    return (beta + uff[i] * (1 - a) + uff[(i + 1) % n] * a
+            - (K[i] * (1 - a) + K[(i + 1) % n] * a) @ (xb - xref))
+
+
+def _law_orbit(p: IPCParams, v: Array, x0: Array, law: tuple[Array, Array, Array, Array]
+               ) -> tuple[Array, tuple[Array, Array]]:
+    """One revolution of the non-linear model under the (continuous, unclipped) ``law``, integrated in the azimuth
+    domain (dx̄/dψ = f̄/ω, RK4, ``_N_ORBIT`` steps) from x̄(0) = x0; returns x̄(2π) and (x̄(ψ_j), u(ψ_j))."""
     h = _TWO_PI / _N_ORBIT
 
     def g(psi, xb):
-        return _ipc_f(jnp.concatenate([psi[None], xb]), beta, v[None], p)[1:] / xb[0]
+        return _ipc_f(jnp.concatenate([psi[None], xb]), _law(psi, xb, law), v[None], p)[1:] / xb[0]
 
     def step(xb, j):
         psi = h * j
@@ -276,10 +302,47 @@ def _orbit(p: IPCParams, v: Array, z: Array) -> tuple[Array, Array]:
         k2 = g(psi + 0.5 * h, xb + 0.5 * h * k1)
         k3 = g(psi + 0.5 * h, xb + 0.5 * h * k2)
         k4 = g(psi + h, xb + h * k3)
-        return xb + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4), xb
+        return xb + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4), (xb, _law(psi, xb, law))
 
-    x0 = jnp.concatenate([z[:1], beta, z[1:7]])
     return jax.lax.scan(step, x0, jnp.arange(_N_ORBIT, dtype=jnp.float64))
+
+
+def _orbit(p: IPCParams, v: Array, z: Array) -> tuple[Array, Array]:
+    """One revolution at constant collective pitch β = z[7] from z = [ω, q_1..3, q̇_1..3, β] at ψ = 0; returns
+    x̄(2π) and x̄(ψ_j)."""
+    beta = z[7] * jnp.ones(3)
+    x0 = jnp.concatenate([z[:1], beta, z[1:7]])
+    x_end, (traj, _) = _law_orbit(p, v, x0, (jnp.zeros((1, 3, 10)), jnp.zeros((1, 3)), x0, beta))
+    return x_end, traj
+
+
+@jax.jit
+def _law_orbit_newton_step(p: IPCParams, v: Array, x0: Array, law: tuple[Array, Array, Array, Array]
+                           ) -> tuple[Array, Array]:
+    """One Newton step on the periodicity residual x̄(2π) − x̄(0) of the closed loop (forward-difference Jacobian,
+    one vmapped pass over x0 and its 10 perturbations)."""
+    dx = 1e-7 * jnp.maximum(jnp.abs(x0), 1e-3)
+    Z = jnp.concatenate([x0[None], x0[None] + jnp.diag(dx)])
+    R = jax.vmap(lambda z: _law_orbit(p, v, z, law)[0] - z)(Z)
+    J = ((R[1:] - R[0]) / dx[:, None]).T
+    return x0 - jnp.linalg.solve(J, R[0]), R[0]
+
+
+def _closed_loop_orbit(p: IPCParams, wind: float, x0: np.ndarray, law: tuple[Any, Any, Any, Any], *,
+                       tol: float = 1e-10, max_iterations: int = 30) -> tuple[np.ndarray, np.ndarray]:
+    """The 2π-periodic motion x̄_c(ψ), u_c(ψ) (``_N_ORBIT`` samples) of the non-linear model closed by ``law`` (see
+    :func:`_law`), by Newton shooting from ``x0``. Raises DesignError without convergence."""
+    law = tuple(jnp.asarray(a) for a in law)
+    z, r = jnp.asarray(x0), np.full(10, np.inf)
+    for _ in range(max_iterations):
+        z, r = _law_orbit_newton_step(p, jnp.float64(wind), z, law)
+        if not np.all(np.isfinite(np.asarray(z))):
+            break
+        if np.max(np.abs(np.asarray(r)) / np.maximum(np.abs(np.asarray(z)), 1.0)) <= tol:
+            _, (traj, us) = _law_orbit(p, jnp.float64(wind), z, law)
+            return np.asarray(traj), np.asarray(us)
+    raise DesignError(f"feedforward: expected a periodic closed-loop orbit within {max_iterations} Newton steps, "
+                      f"found a residual of {np.max(np.abs(np.asarray(r))):.3g}")
 
 
 _FREE = np.array([0, 4, 5, 6, 7, 8, 9])  # x̄ entries solved for periodicity (the pitch states equal β)
@@ -328,10 +391,7 @@ def periodic_trim(plant: Plant, turbine: Any, wind: float, n_psi: int = 72, *, t
     """
     _check_n(n_psi)
     traj, beta, w = _orbit_solution(plant, turbine, wind, tol, max_iterations)
-    s = np.arange(n_psi) * _N_ORBIT / n_psi
-    i0 = np.floor(s).astype(int) % _N_ORBIT
-    a = (s - np.floor(s))[:, None]
-    return traj[i0] * (1 - a) + traj[(i0 + 1) % _N_ORBIT] * a, beta, w
+    return _sample(traj, n_psi), beta, w
 
 
 _ORBIT_CACHE: dict[tuple[int, int, float, float, int], tuple[Any, Any, tuple[np.ndarray, float, float]]] = {}
@@ -416,7 +476,8 @@ def linear_periodic(plant: Plant, turbine: Any, wind: float, n_psi: int, inflow:
         X, beta, w = periodic_trim(plant, turbine, wind, n_psi)
         u = np.full(3, beta)
         xbar = _orbit_solution(plant, turbine, wind)[0].mean(0)
-    A, B = _jac_psi(plant.params, jnp.asarray(X), jnp.asarray(u), jnp.float64(wind), jnp.asarray(psis))
+    A, B = _jac_psi(plant.params, jnp.asarray(X), jnp.asarray(np.broadcast_to(u, (n_psi, 3))), jnp.float64(wind),
+                    jnp.asarray(psis))
     return np.asarray(A), np.asarray(B), xbar, u, w
 
 
@@ -442,98 +503,249 @@ def _check_n(n_psi: int, name: str = "n_psi") -> int:
     return n_psi
 
 
-def averaged_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
-                 n_psi: int = 72, inflow: str = "sheared") -> IPCDesign:
-    """(c) One steady LQR on A, B averaged over a revolution (gain independent of ψ); ``inflow`` selects the design
-    model (:func:`linear_periodic`)."""
-    A, B, xb, u, w = linear_periodic(plant, turbine, wind, _check_n(n_psi), inflow)
+_FEEDFORWARDS = ("none", "trim", "closed-loop")
+
+
+def _check_feedforward(feedforward: str, inflow: str) -> str:
+    if feedforward not in _FEEDFORWARDS:
+        raise ConfigError(f"feedforward: expected one of {_FEEDFORWARDS}, found {feedforward!r}")
+    if feedforward != "none" and inflow != "sheared":
+        raise ConfigError(f"feedforward: the periodic feed-forward is designed on the sheared design model "
+                          f"(inflow='sheared'), found inflow={inflow!r} with feedforward={feedforward!r}; pass "
+                          f"feedforward='none'")
+    return feedforward
+
+
+def _sample(traj: np.ndarray, n: int) -> np.ndarray:
+    """A ``_N_ORBIT``-sample periodic orbit (N, ...) on ψ_j = 2πj/n (linear periodic interpolation where n does not
+    divide it)."""
+    s = np.arange(n) * _N_ORBIT / n
+    i0 = np.floor(s).astype(int) % _N_ORBIT
+    a = (s - np.floor(s)).reshape((-1,) + (1,) * (traj.ndim - 1))
+    return traj[i0] * (1 - a) + traj[(i0 + 1) % _N_ORBIT] * a
+
+
+def _lti_costate(Acl: np.ndarray, g: np.ndarray, omega: float) -> np.ndarray:
+    """The periodic costate λ(ψ_j) (n, 10) of −λ̇ = A_clᵀλ + g(ψ), ψ = Ω t, for a *constant* (stable) closed loop
+    A_cl and the periodic forcing g sampled on ψ_j = 2πj/n, harmonic by harmonic: λ_k = −(A_clᵀ + jkΩ I)⁻¹ g_k
+    (all harmonics of the grid; the Nyquist one taken as real)."""
+    n = g.shape[0]
+    G = np.fft.fft(g, axis=0)
+    k = np.fft.fftfreq(n, 1.0 / n)
+    eye = np.eye(Acl.shape[0])
+    L = np.stack([-np.linalg.solve(Acl.T + 1j * kk * omega * eye, Gk) for kk, Gk in zip(k, G, strict=True)])
+    return np.real(np.fft.ifft(L, axis=0))
+
+
+@dataclass
+class _Settings:
+    n_psi: int
+    n_samples: int = 12
+    substeps: int = 4
+    tol: float = 1e-8
+    max_revolutions: int = 200
+
+
+def _solve_law(method: str, p: IPCParams, wind: float, w: float, Q: np.ndarray, R: np.ndarray, X: np.ndarray,
+               U: np.ndarray, xref: np.ndarray, beta: float, forced: bool, st: _Settings, warm: Any
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, Any]:
+    """One design by ``method`` on the linearisation along the orbit (X, U) (``_N_ORBIT`` samples).
+
+    In deviations δ = x̄ − X(ψ), v = u − U(ψ) the linear model is δ̇ = A(ψ)δ + B(ψ)v; with ``forced`` the
+    criterion is ∫ (δ + r)ᵀQ(δ + r) + (v + s)ᵀR(v + s) dt, r = X − x̄_ref, s = U − β*, whose optimum is
+    v = −s − K(ψ)δ − R⁻¹Bᵀλ, −λ̇ = (A − BK)ᵀλ + Q r − P B s (λ periodic; p = Pδ + λ), i.e.
+    u = β* + u_ff(ψ) − K(ψ)(x̄ − x̄_ref) with u_ff = K r − R⁻¹Bᵀλ. Without ``forced``, u_ff = 0.
+    Returns K (n_psi, 3, 10), u_ff (n_psi, 3), the Riccati solution(s), the revolutions (periodic) and a warm start.
+    """
+    n_psi = st.n_psi
+    ng = {"periodic": n_psi * 2 * st.substeps, "sampled": st.n_samples}.get(method, n_psi)
+    Xg, Ug = _sample(X, ng), _sample(U, ng)
+    A, B = (np.asarray(a) for a in _jac_psi(p, jnp.asarray(Xg), jnp.asarray(Ug), jnp.float64(wind),
+                                            jnp.asarray(_TWO_PI * np.arange(ng) / ng)))
+    r = _sample(X, n_psi) - xref[None]
+    s = _sample(U, n_psi) - beta
+    if not forced:
+        r, s = np.zeros_like(r), np.zeros_like(s)
+    Ri = np.linalg.inv(R)
+    if method == "periodic":
+        rg, sg = (Xg - xref[None], Ug - beta) if forced else (np.zeros_like(Xg), np.zeros_like(Ug))
+        Ps, lams, rev = _periodic_riccati(A, B, Q, R, w, rg @ Q, np.einsum("kij,kj->ki", B, sg), st, warm)
+        Bs = B[:: 2 * st.substeps]
+        K = np.einsum("ij,kmj,kml->kil", Ri, Bs, Ps)
+        uff = np.einsum("kij,kj->ki", K, r) - np.einsum("ij,kmj,km->ki", Ri, Bs, lams)
+        return K, uff, Ps, rev, (Ps[0], lams[0])
+    if method == "sampled":
+        Ks, Ss = [], []
+        for i in range(ng):
+            res = lqr(A[i], B[i], Q, R)
+            Ks.append(res.K)
+            Ss.append(res.S)
+        Ks, Ss = np.array(Ks), np.array(Ss)
+        sgrid = np.arange(n_psi) * ng / n_psi
+        i0 = np.floor(sgrid).astype(int) % ng
+        i1 = (i0 + 1) % ng
+        a = (sgrid - np.floor(sgrid))[:, None]
+        K = Ks[i0] * (1 - a[:, :, None]) + Ks[i1] * a[:, :, None]
+        Bi = B[i0] * (1 - a[:, :, None]) + B[i1] * a[:, :, None]
+        lam = np.array([_lti_costate(A[i] - B[i] @ Ks[i], r @ Q - (s @ B[i].T) @ Ss[i], w) for i in range(ng)])
+        j = np.arange(n_psi)
+        lam_psi = lam[i0, j] * (1 - a) + lam[i1, j] * a
+        uff = np.einsum("kij,kj->ki", K, r) - np.einsum("ij,kmj,km->ki", Ri, Bi, lam_psi)
+        return K, uff, Ss, 0, None
+    Ab, Bb = A.mean(0), B.mean(0)
+    G = np.eye(3) if method == "averaged" else np.ones((3, 1))
+    Bc, Rc = Bb @ G, G.T @ R @ G
+    sc = s @ np.linalg.pinv(G).T
+    res = lqr(Ab, Bc, Q, Rc)
+    lam = _lti_costate(Ab - Bc @ res.K, r @ Q - (sc @ Bc.T) @ res.S, w)
+    uff = (r @ res.K.T - lam @ (Bc @ np.linalg.inv(Rc))) @ G.T
+    return np.repeat((G @ res.K)[None], n_psi, axis=0), uff, res.S[None], 0, None
+
+
+def _periodic_riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, w: float, Qr: np.ndarray,
+                      Bs: np.ndarray, st: _Settings, warm: Any) -> tuple[np.ndarray, np.ndarray, int]:
+    """Backward RK4 of −Ṗ = AᵀP + PA − PBR⁻¹BᵀP + Q and −λ̇ = (A − BR⁻¹BᵀP)ᵀλ + Q r − P B s on the fine grid
+    (index 2j at step j) until both are periodic; P(ψ_j), λ(ψ_j) on the n_psi grid and the revolutions."""
+    n_psi, substeps = st.n_psi, st.substeps
+    n_fine = n_psi * 2 * substeps
+    Ri = np.linalg.inv(R)
+    BRB = np.einsum("kij,jl,kml->kim", B, Ri, B)
+    h = (_TWO_PI / w) / (n_psi * substeps)  # time per RK4 step [s]
+    P0 = lqr(A.mean(0), B.mean(0), Q, R).S
+    rate = 2.0 * np.max(np.abs(np.linalg.eigvals(A.mean(0) - B.mean(0) @ Ri @ B.mean(0).T @ P0)))
+    if h * rate > 2.5:  # RK4's real stability limit is 2.79; P evolves at twice the closed loop's fastest rate
+        raise ConfigError(f"substeps: expected RK4 steps short enough for the Riccati equation (h·2|λ_max| <= 2.5), "
+                          f"found h = {h:.3g} s with |λ_max| = {rate / 2:.3g} 1/s (n_psi={n_psi}, "
+                          f"substeps={substeps}); raise substeps or n_psi")
+    forced = bool(np.any(Qr != 0.0) or np.any(Bs != 0.0))
+
+    def rhs(P, lam, k):  # d(P, λ)/d(−t)
+        return (A[k].T @ P + P @ A[k] - P @ BRB[k] @ P + Q,
+                (A[k] - BRB[k] @ P).T @ lam + Qr[k] - P @ Bs[k])
+
+    P, lam = (P0, np.zeros(10)) if warm is None else (warm[0].copy(), warm[1].copy())
+    Ps, lams = np.zeros((n_psi, 10, 10)), np.zeros((n_psi, 10))
+    for revolution in range(1, st.max_revolutions + 1):
+        P_start, lam_start = P.copy(), lam.copy()
+        for j in range(n_psi * substeps, 0, -1):  # backward from ψ = 2π to 0; fine index 2j ~ ψ at step j
+            k1 = rhs(P, lam, (2 * j) % n_fine)
+            k2 = rhs(P + 0.5 * h * k1[0], lam + 0.5 * h * k1[1], 2 * j - 1)
+            k3 = rhs(P + 0.5 * h * k2[0], lam + 0.5 * h * k2[1], 2 * j - 1)
+            k4 = rhs(P + h * k3[0], lam + h * k3[1], 2 * j - 2)
+            P = P + (h / 6.0) * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            P = 0.5 * (P + P.T)
+            lam = lam + (h / 6.0) * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            if (j - 1) % substeps == 0:
+                Ps[(j - 1) // substeps] = P
+                lams[(j - 1) // substeps] = lam
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(lam))):
+            raise DesignError("periodic_lqr: the Riccati differential equation diverged")
+        # λ ~ P r: changes below 1e-9 of max|P| (per unit offset) are round-off of a (near) zero forcing
+        dlam = np.max(np.abs(lam - lam_start)) / max(np.max(np.abs(lam)), 1e-9 * np.max(np.abs(P)))
+        if np.max(np.abs(P - P_start)) <= st.tol * np.max(np.abs(P)) and (not forced or dlam <= st.tol):
+            return Ps, lams, revolution
+    raise DesignError(f"periodic_lqr: expected a periodic Riccati solution within {st.max_revolutions} revolutions, "
+                      f"found a change of {np.max(np.abs(P - P_start)) / np.max(np.abs(P)):.3g}")
+
+
+def _design(method: str, plant: Plant, turbine: Any, wind: float, weights: dict[str, float] | None, inflow: str,
+            feedforward: str, st: _Settings, ff_tol: float = 1e-7, max_iterations: int = 40) -> IPCDesign:
+    """The design by ``method`` with the ``feedforward`` variant (see :func:`periodic_lqr`)."""
+    _check_n(st.n_psi)
+    _check_n(st.n_samples, "n_samples")
+    ff = _check_feedforward(feedforward, _check_inflow(inflow))
     Q, R = _weights(plant, weights)
-    res = lqr(A.mean(0), B.mean(0), Q, R)
-    return IPCDesign(np.repeat(res.K[None], n_psi, axis=0), xb, u, w, float(wind), "averaged", res.S[None],
-                     inflow=inflow)
+    p = plant.params
+    if inflow == "uniform":
+        xref, u, w = _trim(plant, turbine, wind)
+        beta = float(u[0])
+        X, U = np.repeat(xref[None], _N_ORBIT, axis=0), np.full((_N_ORBIT, 3), beta)
+    else:
+        X, beta, w = _orbit_solution(plant, turbine, wind)
+        xref, U = X.mean(0), np.full((_N_ORBIT, 3), beta)
+    K, uff, P, rev, warm = _solve_law(method, p, wind, w, Q, R, X, U, xref, beta, ff != "none", st, None)
+    it = 0
+    if ff == "closed-loop":
+        for it in range(1, max_iterations + 1):  # noqa: B007
+            X, U = _closed_loop_orbit(p, wind, X[0], (K, uff, xref, np.full(3, beta)))
+            K, uff_new, P, rev, warm = _solve_law(method, p, wind, w, Q, R, X, U, xref, beta, True, st, warm)
+            change = float(np.max(np.abs(uff_new - uff)))
+            uff = uff_new
+            _log.debug("%s feed-forward iteration %d: max|Δu_ff| = %.3g rad", method, it, change)
+            if change <= ff_tol:
+                break
+        else:
+            raise DesignError(f"feedforward: expected the closed-loop linearisation of the {method} design to settle "
+                              f"within {max_iterations} iterations, found max|Δu_ff| = {change:.3g} rad")
+    return IPCDesign(K, xref, np.full(3, beta), w, float(wind), method, P, rev, inflow, uff, ff, it)
+
+
+def averaged_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
+                 n_psi: int = 72, inflow: str = "sheared", feedforward: str = "closed-loop") -> IPCDesign:
+    """(c) One steady LQR on A, B averaged over a revolution (gain independent of ψ); ``inflow`` selects the design
+    model (:func:`linear_periodic`). The feed-forward (``feedforward``, see :func:`periodic_lqr`) is that of the
+    averaged, time-invariant model driven by the periodic offset (the forcing is kept, the plant's periodicity is
+    averaged out)."""
+    return _design("averaged", plant, turbine, wind, weights, inflow, feedforward, _Settings(n_psi))
 
 
 def collective_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
-                   n_psi: int = 72, inflow: str = "sheared") -> IPCDesign:
-    """Collective reference: an LQR with one pitch command for all blades on the averaged matrices."""
-    A, B, xb, u, w = linear_periodic(plant, turbine, wind, _check_n(n_psi), inflow)
-    Q, R = _weights(plant, weights)
-    res = lqr(A.mean(0), B.mean(0) @ np.ones((3, 1)), Q, R[:1, :1] * 3.0)
-    K = np.ones((3, 1)) @ res.K
-    return IPCDesign(np.repeat(K[None], n_psi, axis=0), xb, u, w, float(wind), "collective", res.S[None],
-                     inflow=inflow)
+                   n_psi: int = 72, inflow: str = "sheared", feedforward: str = "closed-loop") -> IPCDesign:
+    """Collective reference: an LQR with one pitch command for all blades on the averaged matrices, with the
+    collective feed-forward of the averaged model as in :func:`averaged_lqr`."""
+    return _design("collective", plant, turbine, wind, weights, inflow, feedforward, _Settings(n_psi))
 
 
 def sampled_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
-                n_samples: int = 12, n_psi: int = 72, inflow: str = "sheared") -> IPCDesign:
-    """(b) Steady LQR at ``n_samples`` azimuths ψ_i, gains interpolated linearly (periodically) onto ``n_psi``."""
-    _check_n(n_samples, "n_samples")
-    A, B, xb, u, w = linear_periodic(plant, turbine, wind, n_samples, inflow)
-    Q, R = _weights(plant, weights)
-    Ks, Ss = [], []
-    for i in range(n_samples):
-        res = lqr(A[i], B[i], Q, R)
-        Ks.append(res.K)
-        Ss.append(res.S)
-    Ks = np.array(Ks)
-    s = np.arange(_check_n(n_psi)) * n_samples / n_psi
-    i0 = np.floor(s).astype(int) % n_samples
-    a = (s - np.floor(s))[:, None, None]
-    K = Ks[i0] * (1 - a) + Ks[(i0 + 1) % n_samples] * a
-    return IPCDesign(K, xb, u, w, float(wind), "sampled", np.array(Ss), inflow=inflow)
+                n_samples: int = 12, n_psi: int = 72, inflow: str = "sheared", feedforward: str = "closed-loop"
+                ) -> IPCDesign:
+    """(b) Steady LQR at ``n_samples`` azimuths ψ_i, gains interpolated linearly (periodically) onto ``n_psi``.
+
+    The feed-forward (``feedforward``, see :func:`periodic_lqr`): each frozen model (A(ψ_i), B(ψ_i)) gets the
+    feed-forward gain of the steady Riccati equation of the model augmented by the exosystem that generates the
+    forcing (its costate λ_i(ψ) = P_xw,i w(ψ), w the harmonics of ψ); the gains P_xw,i are interpolated like K and
+    w(ψ) is evaluated at the azimuth itself.
+    """
+    return _design("sampled", plant, turbine, wind, weights, inflow, feedforward, _Settings(n_psi, n_samples))
 
 
 def periodic_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, float] | None = None,
                  n_psi: int = 72, substeps: int = 4, tol: float = 1e-8, max_revolutions: int = 200,
-                 inflow: str = "sheared") -> IPCDesign:
+                 inflow: str = "sheared", feedforward: str = "closed-loop") -> IPCDesign:
     """(a) Integrate −Ṗ = AᵀP + PA − PBR⁻¹BᵀP + Q backward in time (ψ = Ω t) by RK4 until P(ψ) is periodic.
+
+    The feed-forward. The loads in steady sheared wind answer a deterministic periodic forcing: in deviations
+    δ = x̄ − X(ψ), v = u − U(ψ) from a periodic orbit (X, U) the linear model is δ̇ = A(ψ)δ + B(ψ)v and the
+    criterion ∫ (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*) dt has the periodic offsets r = X − x̄_ref,
+    s = U − β* in it. Its optimum is v = −s − K(ψ)δ − R⁻¹Bᵀλ with the periodic costate −λ̇ = (A − BK)ᵀλ + Q r −
+    P B s (the costate p = Pδ + λ of the Hamiltonian), i.e. u = β* + u_ff(ψ) − K(ψ)(x̄ − x̄_ref),
+    u_ff = K r − R⁻¹Bᵀλ; λ is integrated backward with P.
+
+    ``feedforward``: ``"none"`` — feedback only, u = β* − K(ψ)(x̄ − x̄_ref), the LQ optimum for transients
+    (:func:`linear_lq_cost`) but not for the forcing; ``"trim"`` — the feed-forward of the linearisation about the
+    constant-pitch periodic trim (X = x̄*, U = β*: one shot; the optimum of :func:`forced_lq_cost`);
+    ``"closed-loop"`` (default) — linearised about the design's *own* closed-loop periodic orbit (Newton shooting
+    of the non-linear model under the law), re-designed, repeated until u_ff settles (max|Δu_ff| ≤ 1e-7 rad). At
+    that fixed point s = −R⁻¹Bᵀλ and −λ̇ = Aᵀλ + Q r along the orbit: the first-order (Pontryagin) conditions of
+    the non-linear periodic problem, so (a) is then a stationary point of :func:`nonlinear_forced_cost`; (b) and (c)
+    settle on their own approximations. The feed-forward needs ``inflow="sheared"``.
 
     Parameters
     ----------
     n_psi : azimuth samples of the gain table [-];  substeps : RK4 steps between samples [-]
     inflow : design model, "sheared" (periodic trim) or "uniform" (:func:`linear_periodic`)
-    tol : convergence on max|P(0) − P(0 one revolution later)| / max|P| [-];  max_revolutions : [-]
+    tol : convergence on max|P(0) − P(0 one revolution later)| / max|P| (and the same for λ) [-]
+    max_revolutions : [-];  feedforward : "none", "trim" or "closed-loop"
 
     Raises
     ------
+    ConfigError
+        An RK4 step too long for the Riccati equation (named ``substeps``); bad ``feedforward``/``inflow``.
     DesignError
-        No periodic solution within ``max_revolutions``.
+        No periodic solution within ``max_revolutions``; the closed-loop iteration does not settle.
     """
-    n_fine = _check_n(n_psi) * 2 * substeps
-    A, B, xb, u, w = linear_periodic(plant, turbine, wind, n_fine, inflow)
-    Q, R = _weights(plant, weights)
-    Ri = np.linalg.inv(R)
-    BRB = np.einsum("kij,jl,kml->kim", B, Ri, B)
-    h = (_TWO_PI / w) / (n_psi * substeps)  # time per RK4 step [s]
-
-    def rhs(P, k):  # dP/d(−t)
-        return A[k].T @ P + P @ A[k] - P @ BRB[k] @ P + Q
-
-    P = lqr(A.mean(0), B.mean(0), Q, R).S
-    Ps = np.zeros((n_psi, 10, 10))
-    revolutions = 0
-    for _ in range(max_revolutions):
-        revolutions += 1
-        P_start = P.copy()
-        for j in range(n_psi * substeps, 0, -1):  # backward from ψ = 2π to 0; fine index 2j ~ ψ at step j
-            k1 = rhs(P, (2 * j) % n_fine)
-            k2 = rhs(P + 0.5 * h * k1, 2 * j - 1)
-            k3 = rhs(P + 0.5 * h * k2, 2 * j - 1)
-            k4 = rhs(P + h * k3, 2 * j - 2)
-            P = P + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-            P = 0.5 * (P + P.T)
-            if (j - 1) % substeps == 0:
-                Ps[(j - 1) // substeps] = P
-        if not np.all(np.isfinite(P)):
-            raise DesignError("periodic_lqr: the Riccati differential equation diverged")
-        if np.max(np.abs(P - P_start)) <= tol * np.max(np.abs(P)):
-            break
-    else:
-        raise DesignError(f"periodic_lqr: expected a periodic Riccati solution within {max_revolutions} revolutions, "
-                          f"found a change of {np.max(np.abs(P - P_start)) / np.max(np.abs(P)):.3g}")
-    Bs = B[:: 2 * substeps]
-    K = np.einsum("ij,kmj,kml->kil", Ri, Bs, Ps)
-    return IPCDesign(K, xb, u, w, float(wind), "periodic", Ps, revolutions, inflow)
+    return _design("periodic", plant, turbine, wind, weights, inflow, feedforward,
+                   _Settings(n_psi, substeps=substeps, tol=tol, max_revolutions=max_revolutions))
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -541,11 +753,12 @@ def periodic_lqr(plant: Plant, turbine: Any, wind: float, *, weights: dict[str, 
 # ------------------------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class PeriodicGainController:
-    """u = β* − K(ψ)(x̄ − x̄*) with K interpolated on the azimuth grid (DiscreteController protocol), clipped to the
-    pitch limits and rate-limited. Measures all model states (full-state feedback)."""
+    """u = β* + u_ff(ψ) − K(ψ)(x̄ − x̄*) with K and u_ff interpolated on the azimuth grid (DiscreteController
+    protocol), clipped to the pitch limits and rate-limited. Measures all model states (full-state feedback; the
+    azimuth is one of them, so the periodic feed-forward is state feedback as well)."""
 
     dt: float
-    params: tuple[Array, Array, Array, Array]  # K table, x trim, u trim, (pitch_min, pitch_max, rate)
+    params: tuple[Array, Array, Array, Array, Array]  # K table, x trim, u trim, (pitch_min, pitch_max, rate), u_ff
     design: IPCDesign = field(repr=False)
     measurement_names: tuple[str, ...] = _STATES
     command_names: tuple[str, ...] = _INPUTS
@@ -558,8 +771,8 @@ class PeriodicGainController:
             raise ConfigError(f"dt: expected a positive sample time [s], found {dt!r}")
         p = plant.params
         lim = jnp.array([p.pitch_min, p.pitch_max, rate_max])
-        return cls(float(dt), (jnp.asarray(design.K), jnp.asarray(design.x_trim), jnp.asarray(design.u_trim), lim),
-                   design)
+        return cls(float(dt), (jnp.asarray(design.K), jnp.asarray(design.x_trim), jnp.asarray(design.u_trim), lim,
+                               jnp.asarray(design.u_ff)), design)
 
     @property
     def description(self) -> str:
@@ -569,13 +782,14 @@ class PeriodicGainController:
         return params[2], jnp.zeros(())
 
     def step(self, params: Any, state: Any, measurement: Array, t: Array) -> tuple[Any, Array]:
-        K, xs, us, lim = params
+        K, xs, us, lim, uff = params
         n = K.shape[0]
         s = jnp.mod(measurement[0], _TWO_PI) * n / _TWO_PI
         i = jnp.floor(s).astype(jnp.int32) % n
         a = s - jnp.floor(s)
         Kp = K[i] * (1 - a) + K[(i + 1) % n] * a
-        u = jnp.clip(us - Kp @ (measurement[1:] - xs), lim[0], lim[1])
+        up = uff[i] * (1 - a) + uff[(i + 1) % n] * a
+        u = jnp.clip(us + up - Kp @ (measurement[1:] - xs), lim[0], lim[1])
         u_prev = jnp.where(state[1] > 0, state[0], u)
         u = u_prev + jnp.clip(u - u_prev, -lim[2] * self.dt, lim[2] * self.dt)
         return (u, jnp.ones(())), u
@@ -707,24 +921,30 @@ def linear_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, x0: Any, *,
     return J
 
 
-def _gains_on_grid(design: IPCDesign, n_fine: int) -> np.ndarray:
-    """The design's gains linearly interpolated (periodically) onto ψ_k = 2πk/n_fine, shape (n_fine, 3, 10)."""
-    n = design.K.shape[0]
+def _table_on_grid(table: np.ndarray, n_fine: int) -> np.ndarray:
+    """An azimuth table (n, ...) linearly interpolated (periodically, as the controller does) onto ψ_k = 2πk/n_fine."""
+    n = table.shape[0]
     s = np.arange(n_fine) * n / n_fine
     i0 = np.floor(s).astype(int) % n
-    a = (s - np.floor(s))[:, None, None]
-    return design.K[i0] * (1 - a) + design.K[(i0 + 1) % n] * a
+    a = (s - np.floor(s)).reshape((-1,) + (1,) * (table.ndim - 1))
+    return table[i0] * (1 - a) + table[(i0 + 1) % n] * a
+
+
+def _gains_on_grid(design: IPCDesign, n_fine: int) -> np.ndarray:
+    """The design's gains on ψ_k = 2πk/n_fine, shape (n_fine, 3, 10)."""
+    return _table_on_grid(design.K, n_fine)
 
 
 def forced_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dict[str, float] | None = None,
                    n_fine: int = 576) -> float:
     """Mean LQ cost rate [1/s] of the periodic steady state of the *forced* linear problem: the linear model about the
     periodic trim x̄*(ψ), β* in the sheared inflow (:func:`periodic_trim`), closed by ``design``'s law
-    u = u_d − K(ψ)(x̄ − x̄_d), with the cost (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*) about the constant set
-    point x̄_ref (the trim's azimuth mean). The 1P/3P part of the trim, x̄*(ψ) − x̄_ref, is the forcing: this is the
-    linear counterpart of the loads in the non-linear sheared-wind run, the criterion none of the Riccati designs
-    minimises (they minimise :func:`linear_lq_cost`). RK4 with step 2T/``n_fine``; the periodic state from the
-    monodromy matrix.
+    u = u_d + u_ff(ψ) − K(ψ)(x̄ − x̄_d), with the cost (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*) about the
+    constant set point x̄_ref (the trim's azimuth mean). The 1P/3P part of the trim, x̄*(ψ) − x̄_ref, is the
+    forcing: this is the linear counterpart of the loads in the non-linear sheared-wind run. The Riccati gains alone
+    do not minimise it (they minimise :func:`linear_lq_cost`); (a) with ``feedforward="trim"`` does (the
+    closed-loop variant minimises the non-linear counterpart, :func:`orbit_metrics`). RK4 with step 2T/``n_fine``;
+    the periodic state from the monodromy matrix.
 
     Raises
     ------
@@ -738,7 +958,8 @@ def forced_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, *, weights: di
     Q, R = _weights(plant, weights)
     K = _gains_on_grid(design, n_fine)
     # δ = x̄ − x̄*(ψ): δ̇ = (A − BK) δ + B v(ψ),  v = u_d − β* − K (x̄* − x̄_d);  y = δ + x̄* − x̄_ref,  u − β* = v − Kδ
-    v = (design.u_trim - u_ref)[None] - np.einsum("kij,kj->ki", K, X - design.x_trim[None])
+    v = ((design.u_trim - u_ref)[None] + _table_on_grid(design.u_ff, n_fine)
+         - np.einsum("kij,kj->ki", K, X - design.x_trim[None]))
     M = np.zeros((n_fine, 11, 11))  # augmented [δ; 1]
     M[:, :10, :10] = A - np.einsum("kij,kjl->kil", B, K)
     M[:, :10, 10] = np.einsum("kij,kj->ki", B, v)
@@ -773,20 +994,67 @@ def forced_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, *, weights: di
     return float(J / (_TWO_PI / w))
 
 
+def orbit_metrics(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dict[str, float] | None = None
+                  ) -> dict[str, float]:
+    """Loads and cost of the *periodic steady state* of the non-linear model in steady wind under ``design``'s law
+    (continuous in time, unclipped, no rate limit): the closed-loop periodic orbit by Newton shooting (RK4 in
+    azimuth, 1152 steps a revolution), then the metrics of :func:`blade_load_metrics` — 1P and total p2p of the
+    root moments [N m], pitch duty mean|β̇| [rad/s] — and ``cost``, the time-mean of the design criterion
+    (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*) with ``weights`` [1/s] (the non-linear counterpart of
+    :func:`forced_lq_cost`; (a) with ``feedforward="closed-loop"`` is a stationary point of it). Deterministic:
+    no transient, no sampling; the discrete controller of :func:`compare_cyclic` comes within ~1 % of it.
+
+    Raises
+    ------
+    DesignError
+        No periodic closed-loop orbit (the law does not stabilise the non-linear model).
+    """
+    p = plant.params
+    x0 = design.x_trim if design.inflow == "uniform" else _orbit_solution(plant, turbine, design.wind)[0][0]
+    X, U = _closed_loop_orbit(p, design.wind, x0, (design.K, design.u_ff, design.x_trim, design.u_trim))
+    wt = 1.0 / X[:, 0]  # dt = dψ/ω
+    wt = wt / wt.sum()
+    psi = _TWO_PI * np.arange(_N_ORBIT) / _N_ORBIT
+    m = p.r_c * p.flap_stiffness * X[:, 4:7]
+    amp, p2p, duty = [], [], []
+    for i in range(3):
+        c = 2.0 * np.sum(wt * (m[:, i] - np.sum(wt * m[:, i])) * np.exp(-1j * (psi + _TWO_PI * i / 3)))
+        amp.append(2.0 * abs(c))
+        p2p.append(float(m[:, i].max() - m[:, i].min()))
+        duty.append(float(np.sum(wt * np.abs(U[:, i] - X[:, 1 + i])) / p.pitch_tau))
+    Q, R = _weights(plant, weights)
+    y, v = X - design.x_trim[None], U - design.u_trim[None]
+    cost = float(np.sum(wt * (np.einsum("ki,ij,kj->k", y, Q, y) + np.einsum("ki,ij,kj->k", v, R, v))))
+    return {"p2p_1p": float(np.mean(amp)), "p2p": float(np.mean(p2p)), "pitch_duty": float(np.mean(duty)),
+            "cost": cost}
+
+
+_DUTY_SCALES = (0.94, 1.0, 1.06)  # pitch-weight scales of the (a) designs that trace its load/duty trade-off
+
+
 def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, dt: float = 0.01,
                    weights: dict[str, float] | None = None, n_psi: int = 72, plant: Plant | None = None,
-                   n_initial: int = 8, seed: int = 0, inflow: str = "sheared") -> dict[str, Any]:
+                   n_initial: int = 8, seed: int = 0, inflow: str = "sheared", feedforward: str = "closed-loop"
+                   ) -> dict[str, Any]:
     """Collective vs cyclic (a) periodic, (b) sampled, (c) averaged LQR in steady sheared wind with tower shadow
     and rotor up-tilt (``plant``'s; default :func:`ipc_plant` with the turbine's or 5° tilt), all designed on the
-    ``inflow`` model (:func:`linear_periodic`; the simulated plant is always the sheared one).
+    ``inflow`` model (:func:`linear_periodic`; the simulated plant is always the sheared one) with the same
+    ``feedforward`` (see :func:`periodic_lqr`; ``"none"`` for ``inflow="uniform"``).
 
     Returns
     -------
     dict: ``metrics`` {method: blade_load_metrics over the second half of the non-linear run, plus ``lq_cost``:
     the mean of the design's quadratic criterion along that forced run (speed, root-moment and pitch deviations from
-    trim, normalised) [-], ``linear_cost`` (n_initial,): :func:`linear_lq_cost` on the design's own model from
+    trim, normalised) [-], ``linear_cost`` (n_initial,): :func:`linear_lq_cost` on the sheared linear model
+    about the constant-pitch trim (the one the ``"none"``/``"trim"`` gains are designed on) from
     ``n_initial`` seeded initial deviations (normal, std 0.05 rad/s, 1°, 0.1 m, 0.2 m/s for speed, pitch, flap,
     flap rate) [-], and ``forced_cost``: :func:`forced_lq_cost` (on the sheared linear model) [1/s]},
+    ``results`` {method: SimResult},
+    ``orbit``: :func:`orbit_metrics` (the non-linear periodic steady state), and for (b) and (c)
+    ``excess_1p_at_equal_duty``: their orbit's 1P p2p over that of (a) at the *same* pitch duty, minus 1 [-] —
+    (a)'s load/duty trade-off traced by designs with the pitch weight scaled by 0.94, 1 and 1.06 and interpolated
+    quadratically (the designs differ in aggressiveness at equal weights, so the raw p2p mixes load reduction and
+    pitch effort); ``trade_off`` holds those (a) points},
     ``results`` {method: SimResult},
     ``designs``, ``shear_true`` (V_s, V_c) [m/s], ``shear_estimate`` (from the collective run) [m/s] and
     ``initial_deviations`` (n_initial, 10) [SI].
@@ -794,7 +1062,8 @@ def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, 
     from windcontrol.sim import simulate
 
     plant = plant or ipc_plant(turbine)
-    kw = {"weights": weights, "n_psi": n_psi, "inflow": _check_inflow(inflow)}
+    kw = {"weights": weights, "n_psi": n_psi, "inflow": _check_inflow(inflow),
+          "feedforward": _check_feedforward(feedforward, inflow)}
     designs = {"collective": collective_lqr(plant, turbine, wind, **kw),
                "periodic": periodic_lqr(plant, turbine, wind, **kw),
                "sampled": sampled_lqr(plant, turbine, wind, **kw),
@@ -821,7 +1090,23 @@ def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, 
     for k, d in designs.items():
         metrics[k]["linear_cost"] = linear_lq_cost(d, plant, turbine, X0, weights=weights)
         metrics[k]["forced_cost"] = forced_lq_cost(d, plant, turbine, weights=weights)
+    for k, d in designs.items():
+        metrics[k]["orbit"] = orbit_metrics(d, plant, turbine, weights=weights)
+    trade = []
+    for sc in _DUTY_SCALES:
+        d = designs["periodic"] if sc == 1.0 else periodic_lqr(plant, turbine, wind, **dict(kw, weights=dict(
+            w, pitch=w["pitch"] * sc)))
+        trade.append(metrics["periodic"]["orbit"] if sc == 1.0 else orbit_metrics(d, plant, turbine, weights=weights))
+    duties = np.array([t["pitch_duty"] for t in trade])
+    coef = np.polyfit(duties, [t["p2p_1p"] for t in trade], 2)
+    for k in ("sampled", "averaged"):
+        o = metrics[k]["orbit"]
+        if not duties.min() <= o["pitch_duty"] <= duties.max():
+            _log.warning("compare_cyclic: the %s design's pitch duty %.4g rad/s lies outside (a)'s traced range "
+                         "%.4g-%.4g rad/s; its equal-duty comparison is extrapolated", k, o["pitch_duty"],
+                         duties.min(), duties.max())
+        metrics[k]["excess_1p_at_equal_duty"] = float(o["p2p_1p"] / np.polyval(coef, o["pitch_duty"]) - 1.0)
     _, vs, vc = wind_harmonics(plant, wind)
     est = estimate_shear(results["collective"], plant, turbine, wind, 0.5 * duration)
     return {"metrics": metrics, "results": results, "designs": designs, "shear_true": (vs, vc),
-            "shear_estimate": est, "initial_deviations": X0}
+            "shear_estimate": est, "initial_deviations": X0, "trade_off": trade}

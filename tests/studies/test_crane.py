@@ -58,6 +58,8 @@ def test_report_written(result):
     for word in ("LQpmin", "GS LQIreset", "LPV", "RLS", "overshoot_pct"):
         assert word in html
     assert (result.report_path.parent / "results.json").exists()
+    for name in ("pressures", "steps", "inertia", "sequence", "estimators", "mass"):  # windcontrol.plotting.crane
+        assert (result.report_path.parent / f"{name}.png").stat().st_size > 1000 and f"fig-{name}" in html
 
 
 def test_lqpmin_avoids_cavitation_where_lq_cavitates(result):

@@ -103,6 +103,8 @@ def test_auto_beats_manual_when_the_real_stiffness_is_30_percent_off(study):
     assert abs(row["manual ω [rad/s]"] / 13.967 - 1) < 0.01
     html = (out / "report.html").read_text()
     assert "Table 2" in html and "99 % confidence" in html and (out / "table2.csv").exists()
+    for name in ("del_table", "experiment", "resonances", "selection"):  # the figures (windcontrol.plotting.dtd)
+        assert (out / f"{name}.png").stat().st_size > 1000 and f"fig-{name}" in html
     assert 1 <= res.confidence["n_99"]
 
 

@@ -10,7 +10,6 @@ simulated speed range only (zero outside it).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,7 @@ import numpy as np
 
 from windcontrol.campaign.store import CampaignStore
 from windcontrol.errors import DataError
+from windcontrol.plotting.campaign import campaign_figures
 
 __all__ = ["CampaignTables", "campaign_tables", "campaign_report"]
 
@@ -121,44 +121,6 @@ def campaign_tables(store: CampaignStore) -> CampaignTables:
     return CampaignTables(stats, lifetime, aep_df, note)
 
 
-def _label(row: Any) -> str:
-    s = json.loads(row["settings"]) if isinstance(row["settings"], str) else {}
-    pts = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in s.items())
-    return f"{row['turbine']} · {row['controller']}" + (f" ({pts})" if pts else "")
-
-
-def _figures(tables: CampaignTables) -> list[tuple[Any, str, str]]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = []
-    st = tables.statistics[tables.statistics["wind_type"] == "ntm"]
-    if st.empty:
-        return out
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for _, g in st.groupby(_GROUP, sort=False):
-        ax.plot(g["wind_speed"], g["power_mean"] / 1e6, "o-", label=_label(g.iloc[0]))
-    ax.set_xlabel("mean wind speed [m/s]")
-    ax.set_ylabel("mean power [MW]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    out.append((fig, "power_curve", "Seed-averaged power curve under normal turbulence"))
-    del_cols = [c for c in st.columns if c.startswith("del_")]
-    if del_cols:
-        c = del_cols[0]
-        fig, ax = plt.subplots(figsize=(7, 4))
-        for _, g in st.groupby(_GROUP, sort=False):
-            ax.plot(g["wind_speed"], g[c], "o-", label=_label(g.iloc[0]))
-        ax.set_xlabel("mean wind speed [m/s]")
-        ax.set_ylabel(f"{c} [SI]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-        out.append((fig, "del_vs_speed", f"Seed-averaged damage-equivalent load {c} per wind speed"))
-    return out
-
-
 def campaign_report(folder: str | Path) -> tuple[CampaignTables, Path]:
     """Write ``DIR/report/report.html`` (tables, CSV files and plots) for a campaign result folder.
 
@@ -195,7 +157,7 @@ def campaign_report(folder: str | Path) -> tuple[CampaignTables, Path]:
         rep.table(tables.aep.to_dict("records"), "AEP [MWh] over the simulated speed range", csv_name="aep.csv")
     else:
         rep.text("No AEP: the campaign has no [postprocess.aep] section or fewer than two NTM speeds.")
-    for fig, name, caption in _figures(tables):
+    for fig, name, caption in campaign_figures(tables, _GROUP):
         rep.figure(fig, name, caption)
     rep.heading("Statistics per load case")
     tables.statistics.to_csv(out / "statistics.csv", index=False)

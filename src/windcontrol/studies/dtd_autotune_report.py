@@ -26,6 +26,7 @@ from windcontrol.control.baseline import baseline_controller
 from windcontrol.control.damper import DamperDesign, manual_tuning
 from windcontrol.errors import ConfigError
 from windcontrol.models.turbine import load_turbine
+from windcontrol.plotting import dtd as P
 from windcontrol.report import Report
 from windcontrol.studies import dtd_autotune as A
 
@@ -214,67 +215,6 @@ def run(settings: StudySettings, out: str | Path, progress: Callable[[str], None
     return result
 
 
-def _fig_experiment(res: A.AutotuneResult, dt: float):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    e = res.experiments[0]
-    t = dt * np.arange(e.u.size)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
-    a1.plot(t, e.u / 1e6, lw=0.5)
-    a1.set_ylabel("torque cmd [MN m]")
-    a2.plot(t, e.y, lw=0.5)
-    a2.set_ylabel("ω_g [rad/s]")
-    a2.set_xlabel("time [s]")
-    a1.set_title(f"Stage 1: experiment 0 ({e.kind}), first variant")
-    return fig
-
-
-def _fig_resonance(result: StudyResult):
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 3.8))
-    for k, (row, res) in enumerate(zip(result.rows, result.autotune, strict=True)):
-        w = [r.omega_res for r in res.identified if r.ok]
-        ax.plot(np.full(len(w), k), w, "o", ms=3, alpha=0.6)
-        ax.plot([k - 0.3, k + 0.3], [row["manual ω [rad/s]"]] * 2, "k-", lw=2)
-        ax.plot(k, row["auto ω [rad/s]"], "r*", ms=10)
-    ax.set_xticks(range(len(result.rows)), [r["variant"] for r in result.rows], rotation=20, fontsize=7)
-    ax.set_ylabel("ω [rad/s]")
-    ax.set_title("Identified resonances (dots), manual centre (bar), automatic centre (star)")
-    return fig
-
-
-def _fig_table(result: StudyResult):
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 3.8))
-    x = np.arange(len(result.rows))
-    for off, key, lab in ((-0.25, "no damper [kNm]", "none"), (0.0, "manually tuned [kNm]", "manual"),
-                          (0.25, "automatically tuned [kNm]", "automatic")):
-        ax.bar(x + off, [r[key] for r in result.rows], 0.25, label=lab)
-    ax.set_xticks(x, [r["variant"] for r in result.rows], rotation=20, fontsize=7)
-    ax.set_ylabel("lifetime-weighted DEL [kN m]")
-    lo = min(r["automatically tuned [kNm]"] for r in result.rows)
-    ax.set_ylim(0.8 * lo, None)
-    ax.legend()
-    return fig
-
-
-def _fig_selection(res: A.AutotuneResult):
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 3.4))
-    std = res.selection.short_std
-    ax.bar(np.arange(std.size), std / np.min(std))
-    ax.set_xlabel("candidate")
-    ax.set_ylabel("gauge std / best [-]")
-    ax.set_title("Stage 4: short above-rated runs (uncalibrated gauge, scale-free)")
-    return fig
-
-
 def _write_report(result: StudyResult, out: Path, weights: np.ndarray) -> Path:
     s = result.settings
     rep = Report("Automatically tuned drive-train damper (Mathiopoulos & Watson): load study", out)
@@ -289,13 +229,13 @@ def _write_report(result: StudyResult, out: Path, weights: np.ndarray) -> Path:
     rep.table([{k: r[k] for k in keys} for r in result.rows], "Lifetime-weighted DEL", csv_name="table2.csv")
     rep.table([{k: v for k, v in r.items() if k not in keys[1:]} for r in result.rows], "Damper details",
               csv_name="dampers.csv")
-    rep.figure(_fig_table(result), "del_table", "Lifetime-weighted DEL per variant")
+    rep.figure(P.fig_table(result), "del_table", "Lifetime-weighted DEL per variant")
     if result.autotune:
         rep.heading("The four stages (first variant)")
         first = result.autotune[0]
-        rep.figure(_fig_experiment(first, s.autotune.dt_ctrl), "experiment", "A stage-1 experiment record")
-        rep.figure(_fig_resonance(result), "resonances", "Stage 2/3: identified resonances and damper centres")
-        rep.figure(_fig_selection(first), "selection", "Stage 4 short-run ranking")
+        rep.figure(P.fig_experiment(first, s.autotune.dt_ctrl), "experiment", "A stage-1 experiment record")
+        rep.figure(P.fig_resonance(result), "resonances", "Stage 2/3: identified resonances and damper centres")
+        rep.figure(P.fig_selection(first), "selection", "Stage 4 short-run ranking")
         rows = [{"experiment": r.index, "kept": r.ok, "order": r.order, "fit [%]": r.fit, "ω_res [rad/s]": r.omega_res,
                  "ζ_res": r.zeta_res, "reason": r.reason} for r in first.identified]
         rep.table(rows, "Stage 2 per experiment (first variant)", csv_name="identification.csv")

@@ -438,62 +438,6 @@ def turbulent_run(bench: _Bench, turbine: Any, s: ValidationSettings, series: An
     return row, {"name": name, "t": t, "wind": u, "omega": om, "omega_model": sim, "omega_model_rig": sim_rig}
 
 
-def _figures(report: Any, result: ValidationResult) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = result.steady
-    loads = [r["load"] for r in rows]
-    panels = [("power", "power [W]"), ("voltage_ll", "line voltage [V]"), ("current", "current [A]"),
-              ("frequency", "electrical frequency [Hz]"), ("tsr", "TSR [-]"), ("rpm", "rotor speed [rpm]"),
-              ("torque", "generator torque [N m]")]
-    fig, axes = plt.subplots(2, 4, figsize=(14, 6))
-    for ax, (k, label) in zip(axes.flat, panels, strict=False):
-        ax.plot(loads, [r[f"{k}_model"] for r in rows], "k-", label="turbine model")
-        ax.plot(loads, [r[f"{k}_emulator"] for r in rows], "ro", label="emulator (virtual rig)")
-        ax.set_xlabel("load [Ω]")
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-    axes.flat[0].legend(fontsize=8)
-    axes.flat[-1].axis("off")
-    fig.suptitle(f"Steady state at {result.settings.wind:g} m/s across the load bank")
-    report.figure(fig, "steady_state", "Measured by the emulator (drive speed, RMS meters) vs the turbine model.")
-    if result.traces:
-        fig, axes = plt.subplots(1, len(result.traces), figsize=(3.6 * len(result.traces), 3.4), squeeze=False)
-        for ax, tr in zip(axes[0], result.traces, strict=True):
-            ax.plot(tr["t"], tr["omega"], "r-", lw=1, label="emulator")
-            ax.plot(tr["t"], tr["omega_model"], "k--", lw=1, label="model (J_t)")
-            ax.set_title(tr["name"], fontsize=8)
-            ax.set_xlabel("time after step [s]")
-            ax.grid(True, alpha=0.3)
-        axes[0][0].set_ylabel("rotor speed [rad/s]")
-        axes[0][0].legend(fontsize=8)
-        report.figure(fig, "load_steps", "Load steps: compensation on and off with inertia emulation, and "
-                                         "without inertia emulation (compensation on).")
-    if result.turbulence_traces:
-        trs = result.turbulence_traces
-        fig, axes = plt.subplots(3, 1, figsize=(11, 7.5), sharex=True)
-        axes[0].plot(trs[0]["t"], trs[0]["wind"], "b-", lw=0.8)
-        axes[0].set_ylabel("wind [m/s]")
-        axes[1].plot(trs[0]["t"], trs[0]["omega_model"], "k-", lw=1.2, label="simulated turbine (J_t)")
-        for tr, style in zip(trs, ("r-", "g-"), strict=False):
-            axes[1].plot(tr["t"], tr["omega"], style, lw=0.8, label=f"rig, {tr['name']}")
-        axes[1].set_ylabel("rotor speed [rad/s]")
-        axes[1].legend(fontsize=8)
-        for tr, style in zip(trs, ("r-", "g-"), strict=False):
-            axes[2].plot(tr["t"], tr["omega"] - tr["omega_model"], style, lw=0.8, label=tr["name"])
-        axes[2].axhline(0.0, color="k", lw=0.5)
-        axes[2].set_ylabel("rig − simulated [rad/s]")
-        axes[2].set_xlabel("time [s]")
-        axes[2].legend(fontsize=8)
-        for ax in axes:
-            ax.grid(True, alpha=0.3)
-        report.figure(fig, "turbulence", "Turbulent wind: the rig's speed with inertia emulation on and off beside "
-                                         "the simulated 1.81 kg m² turbine fed the same wind.")
-
-
 def run(settings: ValidationSettings, out: str | Path,
         progress: Callable[[str], None] | None = None) -> ValidationResult:
     """Run the study and write ``out/report.html`` (PNG/CSV files and ``results.json`` beside it).
@@ -510,6 +454,7 @@ def run(settings: ValidationSettings, out: str | Path,
     """
     from windcontrol.emulator.loop import EmulatorConfig
     from windcontrol.models.turbine import load_turbine
+    from windcontrol.plotting.emulator import validation_figures
     from windcontrol.report import Report, writable_folder
 
     if not isinstance(settings, ValidationSettings):
@@ -579,7 +524,8 @@ def run(settings: ValidationSettings, out: str | Path,
                     "used, from the same start; RMS error and correlation of the speed after the first 0.5 s. "
                     "rms_error_rig_model: RMS error against the same simulation with J_rig.")
         report.table(result.turbulence, "Rig speed vs the simulated turbine", csv_name="turbulence.csv")
-    _figures(report, result)
+    for fig, name, caption in validation_figures(result):
+        report.figure(fig, name, caption)
     (out / "results.json").write_text(json.dumps({"steady": result.steady, "steps": result.steps,
                                                   "turbulence": result.turbulence}, indent=1))
     result.report_path = report.write()

@@ -114,7 +114,7 @@ def _run_novak(out: Path, quick: bool, seed: int) -> None:
     console.print(f"Report: [bold]{result.report_path}[/bold]")
 
 
-STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator")
+STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive")
 
 
 @app.command("study")
@@ -154,6 +154,12 @@ def study_cmd(
             settings = (emulator_validation.ValidationSettings.quick(seed) if quick
                         else emulator_validation.ValidationSettings(seed=seed))
             result = emulator_validation.run(settings, out, progress=on_stage)
+        elif name == "predictive":
+            from windcontrol.studies import predictive_study
+
+            settings = (predictive_study.PredictiveSettings.quick(seed) if quick
+                        else predictive_study.PredictiveSettings(seed=seed))
+            result = predictive_study.run(settings, out, progress=on_stage)
         else:
             from windcontrol.studies import crane
 

@@ -1,0 +1,322 @@
+"""The predictive and cyclic-pitch study (issue 13, SPEC §4.3, Bottasso) end to end: NMPC vs the reference LQR on
+an extreme operating gust, RAPC vs the reference LQR and a tuned PID on an iced and on the nominal rotor, and
+collective vs cyclic pitch (a) periodic, (b) sampled, (c) averaged Riccati in steady sheared wind — with the
+source's claims as a findings table (``windcontrol study predictive``).
+
+The building blocks are :mod:`windcontrol.studies.predictive` and :func:`windcontrol.control.ipc.compare_cyclic`;
+this module runs them at one size, judges the claims on the numbers, and writes ``report.html`` (figures from
+:mod:`windcontrol.plotting.predictive`), ``findings.csv``, the tables as CSV and ``results.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from windcontrol.errors import ConfigError
+
+__all__ = ["PredictiveSettings", "PredictiveResult", "STAGES", "run", "findings"]
+
+_log = logging.getLogger(__name__)
+STAGES = ("NMPC vs LQR on the EOG", "PID tuning", "RAPC, iced rotor", "RAPC, nominal rotor", "cyclic pitch",
+          "report")
+
+
+@dataclass(frozen=True)
+class PredictiveSettings:
+    """Settings of the study (SI units except where the name says deg). Defaults are the full size.
+
+    Attributes
+    ----------
+    seed : seed of the turbulent records (the PID is tuned on ``seed + 100``, ``seed + 101``) [-]
+    turbine : shipped turbine name or TOML path
+    eog_wind : hub wind of the EOG (class I B) [m/s];  eog_duration : [s];  pitch_rate_deg_s : the pitch-rate
+        bound both EOG controllers respect [deg/s] (tighter than the actuator's, so that it is active in the gust)
+    rapc_wind : mean wind of the turbulent runs [m/s];  rapc_duration : [s];  cp_factor, ct_factor : the iced rotor
+    pid_omega_n, pid_zeta : the PID tuning grid [rad/s], [-];  pid_seeds : number of tuning records [-]
+    cyclic_wind : steady wind of the cyclic comparison [m/s];  cyclic_duration : [s]
+    """
+
+    seed: int = 1
+    turbine: str = "nrel5mw"
+    eog_wind: float = 15.0
+    eog_duration: float = 30.0
+    pitch_rate_deg_s: float = 4.0
+    rapc_wind: float = 16.0
+    rapc_duration: float = 60.0
+    cp_factor: float = 0.8
+    ct_factor: float = 0.9
+    pid_omega_n: tuple[float, ...] = (0.3, 0.45, 0.6, 0.75, 0.9, 1.2)
+    pid_zeta: tuple[float, ...] = (0.3, 0.5, 0.7, 1.0)
+    pid_seeds: int = 2
+    cyclic_wind: float = 16.0
+    cyclic_duration: float = 40.0
+
+    def __post_init__(self) -> None:
+        for name in ("eog_wind", "eog_duration", "pitch_rate_deg_s", "rapc_wind", "rapc_duration", "cp_factor",
+                     "ct_factor", "cyclic_wind", "cyclic_duration"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"settings.{name}: expected a positive number, found {v!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ConfigError(f"settings.seed: expected a non-negative integer, found {self.seed!r}")
+        if not isinstance(self.pid_seeds, int) or isinstance(self.pid_seeds, bool) or self.pid_seeds < 1:
+            raise ConfigError(f"settings.pid_seeds: expected an integer >= 1, found {self.pid_seeds!r}")
+        for name in ("pid_omega_n", "pid_zeta"):
+            v = getattr(self, name)
+            if not (isinstance(v, tuple) and v and all(isinstance(a, int | float) and math.isfinite(a) and a > 0
+                                                        for a in v)):
+                raise ConfigError(f"settings.{name}: expected a non-empty tuple of positive numbers, found {v!r}")
+        if self.eog_duration < 16.0:  # the gust starts at 5 s and lasts 10.5 s
+            raise ConfigError(f"settings.eog_duration: expected at least 16 s (gust from 5 s to 15.5 s), found "
+                              f"{self.eog_duration} s")
+        if self.cyclic_duration < 12.0:  # metrics over the second half: at least ~1 revolution (5 s at 12 rpm)
+            raise ConfigError(f"settings.cyclic_duration: expected at least 12 s, found {self.cyclic_duration} s")
+        if self.rapc_duration < 10.0:
+            raise ConfigError(f"settings.rapc_duration: expected at least 10 s, found {self.rapc_duration} s")
+
+    @classmethod
+    def quick(cls, seed: int = 1) -> PredictiveSettings:
+        """Reduced size for tests: shorter runs, a 3 × 2 PID grid on one record."""
+        return cls(seed=seed, eog_duration=20.0, rapc_duration=30.0, pid_omega_n=(0.45, 0.6, 0.75),
+                   pid_zeta=(0.5, 0.7), pid_seeds=1, cyclic_duration=20.0)
+
+
+@dataclass
+class PredictiveResult:
+    """Numbers of every stage (plain dicts; time series in ``traces``, not in ``results.json``)."""
+
+    settings: PredictiveSettings
+    eog: dict[str, Any] = field(default_factory=dict)
+    pid: dict[str, Any] = field(default_factory=dict)
+    rapc: dict[str, dict[str, Any]] = field(default_factory=dict)
+    cyclic: dict[str, Any] = field(default_factory=dict)
+    findings: list[dict[str, Any]] = field(default_factory=list)
+    traces: dict[str, Any] = field(default_factory=dict, repr=False)
+    report_path: Path | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"settings": asdict(self.settings), "eog": self.eog, "pid": self.pid, "rapc": self.rapc,
+                "cyclic": self.cyclic, "findings": self.findings}
+
+
+def _eog(turbine: Any, s: PredictiveSettings) -> tuple[dict[str, Any], dict[str, Any]]:
+    from windcontrol.control import mpc
+    from windcontrol.studies import predictive as pr
+
+    b = mpc.InputBounds.for_turbine(turbine)
+    b = mpc.InputBounds(b.lower, b.upper, (b.rate[0], math.radians(s.pitch_rate_deg_s)))
+    out = pr.nmpc_vs_lqr_eog(turbine, v_hub=s.eog_wind, duration=s.eog_duration, bounds=b)
+    ctrl = out["controller"]
+    m = round(ctrl.dt / 0.01)
+    lo, hi, rate = (np.asarray(a) for a in (b.lower, b.upper, b.rate))
+    viol = {}
+    for k in ("nmpc", "lqr"):
+        r = out[k]
+        u = np.stack([r["torque_gen_cmd"][::m], r["pitch_cmd"][::m]], axis=1)  # one sample per controller step
+        du = np.abs(np.diff(u, axis=0))
+        viol[k] = {"bound_violation": float(max(np.max(lo - u), np.max(u - hi), 0.0) / np.max(hi - lo)),
+                   "rate_violation": float(max(np.max(du / (rate * ctrl.dt)) - 1.0, 0.0)),
+                   "rate_use": float(np.max(du[:, 1]) / (rate[1] * ctrl.dt))}
+    nums = {"cost_nmpc": out["cost_nmpc"], "cost_lqr": out["cost_lqr"], "checks": viol,
+            "pitch_rate_bound_deg_s": s.pitch_rate_deg_s}
+    return nums, {"nmpc": out["nmpc"], "lqr": out["lqr"], "rate": float(rate[1])}
+
+
+def _rapc(turbine: Any, s: PredictiveSettings, pid_settings: Any, off_design: Any) -> tuple[dict, dict]:
+    from windcontrol.studies import predictive as pr
+
+    out = pr.rapc_comparison(turbine, off_design=off_design, v_mean=s.rapc_wind, duration=s.rapc_duration,
+                             seed=s.seed, pid_settings=pid_settings)
+    ea, er = np.asarray(out["pred_err_aug"]), np.asarray(out["pred_err_ref"])
+    late = slice(len(ea) // 2, None)
+    nums = {"err_rapc": out["err_rapc"], "err_lqr": out["err_lqr"], "err_pid": out["err_pid"],
+            "pred_ratio_first": float(ea[1] / er[1]), "pred_ratio_late": float(ea[late].mean() / er[late].mean())}
+    tr = {k: out[k] for k in ("rapc", "lqr", "pid", "pred_err_aug", "pred_err_ref")}
+    return nums, dict(tr, omega_rated=turbine.operation.rated_rotor_speed)
+
+
+def _cyclic(turbine: Any, s: PredictiveSettings) -> tuple[dict[str, Any], dict[str, Any]]:
+    from windcontrol.control import ipc
+
+    out = ipc.compare_cyclic(turbine, s.cyclic_wind, duration=s.cyclic_duration)
+    m = out["metrics"]
+    rows = []
+    for k in ("collective", "periodic", "sampled", "averaged"):
+        v, o = m[k], m[k]["orbit"]
+        rows.append({"design": k, "1P p2p run [MN m]": v["p2p_1p"] / 1e6, "p2p run [MN m]": v["p2p"] / 1e6,
+                     "pitch duty run [deg/s]": math.degrees(v["pitch_duty"]),
+                     "1P p2p orbit [MN m]": o["p2p_1p"] / 1e6, "orbit cost [1/s]": o["cost"],
+                     "1P p2p at equal duty vs (a) [%]": 100 * v.get("excess_1p_at_equal_duty", 0.0),
+                     "feed-forward iterations": out["designs"][k].ff_iterations})
+    nums = {"rows": rows, "shear_true": list(out["shear_true"]), "shear_estimate": list(out["shear_estimate"]),
+            "trade_off": [{"pitch_duty_deg_s": math.degrees(t["pitch_duty"]), "p2p_1p_MNm": t["p2p_1p"] / 1e6,
+                           "cost": t["cost"]} for t in out["trade_off"]]}
+    return nums, {"results": out["results"], "metrics": m, "trade_off": out["trade_off"],
+                  "duration": s.cyclic_duration}
+
+
+def _row(rows: list[dict[str, Any]], design: str) -> dict[str, Any]:
+    return next(r for r in rows if r["design"] == design)
+
+
+def findings(res: PredictiveResult) -> list[dict[str, Any]]:
+    """The source's claims (Bottasso, SPEC §4.3) judged on the study's numbers: one row each with the claim, the
+    numbers, the criterion and whether it holds (True/False)."""
+    e, ri, rn, cy = res.eog, res.rapc["iced"], res.rapc["nominal"], res.cyclic
+    ch = e["checks"]["nmpc"]
+    a, b, c, col = (_row(cy["rows"], k) for k in ("periodic", "sampled", "averaged", "collective"))
+    (vs, vc), (es, ec) = cy["shear_true"], cy["shear_estimate"]
+    rows = [
+        ("NMPC respects input and rate bounds in every step",
+         f"largest bound excess {ch['bound_violation']:.2g}, rate excess {ch['rate_violation']:.2g}; "
+         f"rate bound used to {100 * ch['rate_use']:.0f} %", "both excesses 0 (1e-9)",
+         ch["bound_violation"] <= 1e-9 and ch["rate_violation"] <= 1e-9),
+        ("NMPC lowers the EOG tracking cost against the LQR",
+         f"{e['cost_nmpc']['total']:.4g} vs {e['cost_lqr']['total']:.4g} "
+         f"({100 * (e['cost_nmpc']['total'] / e['cost_lqr']['total'] - 1):+.2f} %)", "NMPC < LQR",
+         e["cost_nmpc"]["total"] < e["cost_lqr"]["total"]),
+        ("RAPC's model-prediction error falls (online learning), iced rotor",
+         f"augmented / reference error {ri['pred_ratio_first']:.3f} at the start, {ri['pred_ratio_late']:.3f} over "
+         "the second half", "second half < 0.6 × start", ri["pred_ratio_late"] < 0.6 * ri["pred_ratio_first"]),
+        ("RAPC beats the reference LQR off-design (iced rotor)",
+         f"regulation error {ri['err_rapc']:.3g} vs {ri['err_lqr']:.3g}", "RAPC < LQR",
+         ri["err_rapc"] < ri["err_lqr"]),
+        ("RAPC beats a tuned PID off-design (iced rotor)",
+         f"{ri['err_rapc']:.3g} vs {ri['err_pid']:.3g}", "RAPC < PID", ri["err_rapc"] < ri["err_pid"]),
+        ("Nominal rotor: the difference RAPC vs LQR is small",
+         f"{rn['err_rapc']:.3g} vs {rn['err_lqr']:.3g} ({100 * (rn['err_rapc'] / rn['err_lqr'] - 1):+.1f} %)",
+         "within 10 %", abs(rn["err_rapc"] / rn["err_lqr"] - 1) < 0.1),
+        ("Cyclic pitch: (a) and (b) near-identical",
+         f"orbit cost {a['orbit cost [1/s]']:.5g} vs {b['orbit cost [1/s]']:.5g}; 1P p2p "
+         f"{a['1P p2p run [MN m]']:.4g} vs {b['1P p2p run [MN m]']:.4g} MN m", "cost within 0.5 %, 1P within 3 %",
+         abs(b["orbit cost [1/s]"] / a["orbit cost [1/s]"] - 1) < 5e-3
+         and abs(b["1P p2p run [MN m]"] / a["1P p2p run [MN m]"] - 1) < 0.03),
+        ("Cyclic pitch: (c) slightly worse — on the designs' criterion (load + pitch, non-linear orbit)",
+         f"orbit cost {c['orbit cost [1/s]']:.5g} vs (a) {a['orbit cost [1/s]']:.5g} "
+         f"({100 * (c['orbit cost [1/s]'] / a['orbit cost [1/s]'] - 1):+.3f} %)", "(a) < (c) < 1.01 × (a)",
+         a["orbit cost [1/s]"] < c["orbit cost [1/s]"] < 1.01 * a["orbit cost [1/s]"]),
+        ("Cyclic pitch: (c) slightly worse — 1P loads at equal pitch duty",
+         f"(c) {c['1P p2p at equal duty vs (a) [%]']:+.2f} %, (b) {b['1P p2p at equal duty vs (a) [%]']:+.2f} % "
+         "vs (a), on (a)'s traced load/duty trade-off", "(c) above (a), by < 2 %",
+         0.0 < c["1P p2p at equal duty vs (a) [%]"] < 2.0),
+        ("Cyclic pitch: (c) slightly worse — 1P loads at equal weights",
+         f"(c) {c['1P p2p run [MN m]']:.4g} vs (a) {a['1P p2p run [MN m]']:.4g} MN m at "
+         f"{c['pitch duty run [deg/s]']:.4g} vs {a['pitch duty run [deg/s]']:.4g} deg/s", "(c) above (a)",
+         c["1P p2p run [MN m]"] > a["1P p2p run [MN m]"]),
+        ("Cyclic pitch: clear 1P reduction against collective, at more pitch duty",
+         f"1P p2p (a) {a['1P p2p run [MN m]']:.4g} vs collective {col['1P p2p run [MN m]']:.4g} MN m; duty "
+         f"{a['pitch duty run [deg/s]']:.3g} vs {col['pitch duty run [deg/s]']:.3g} deg/s",
+         "below 0.5×, duty above 1×", a["1P p2p run [MN m]"] < 0.5 * col["1P p2p run [MN m]"]
+         and a["pitch duty run [deg/s]"] > col["pitch duty run [deg/s]"]),
+        ("The rotor as a sensor: vertical and horizontal shear from the blade loads",
+         f"V_s {es:.3f} (true {vs:.3f}), V_c {ec:.3f} (true {vc:.3f}) m/s", "both within 10 %",
+         abs(es / vs - 1) < 0.1 and abs(ec / vc - 1) < 0.1),
+    ]
+    return [{"claim": r[0], "numbers": r[1], "criterion": r[2], "holds": bool(r[3])} for r in rows]
+
+
+def run(settings: PredictiveSettings, out: str | Path, progress: Callable[[str], None] | None = None
+        ) -> PredictiveResult:
+    """Run the study and write ``out/report.html`` plus PNG/CSV files and ``results.json``.
+
+    Parameters
+    ----------
+    settings : PredictiveSettings
+    out : output folder (created; must be writable)
+    progress : called with each stage name once it has finished
+
+    Raises
+    ------
+    ConfigError
+        Bad settings, turbine or output folder (the message names the field).
+    """
+    from windcontrol.models.turbine import load_turbine
+    from windcontrol.report import writable_folder
+    from windcontrol.studies import predictive as pr
+
+    if not isinstance(settings, PredictiveSettings):
+        raise ConfigError(f"settings: expected PredictiveSettings, found {type(settings).__name__}")
+    out = writable_folder(out)
+    done = progress or (lambda name: None)
+    s = settings
+    turbine = load_turbine(s.turbine)
+    res = PredictiveResult(s)
+    res.eog, res.traces["eog"] = _eog(turbine, s)
+    done(STAGES[0])
+    pid_settings, errs = pr.tune_pid(turbine, v_mean=s.rapc_wind, duration=s.rapc_duration,
+                                     seeds=tuple(s.seed + 100 + k for k in range(s.pid_seeds)),
+                                     omega_n=s.pid_omega_n, zeta=s.pid_zeta)
+    res.pid = {"omega_n": pid_settings.omega_n, "zeta": pid_settings.zeta,
+               "grid": [{"omega_n": k[0], "zeta": k[1], "error": v} for k, v in errs.items()]}
+    done(STAGES[1])
+    iced = pr.degraded_turbine(turbine, s.cp_factor, s.ct_factor)
+    res.rapc["iced"], res.traces["rapc_iced"] = _rapc(turbine, s, pid_settings, iced)
+    done(STAGES[2])
+    res.rapc["nominal"], _ = _rapc(turbine, s, pid_settings, None)
+    done(STAGES[3])
+    res.cyclic, res.traces["cyclic"] = _cyclic(turbine, s)
+    done(STAGES[4])
+    res.findings = findings(res)
+    (out / "results.json").write_text(json.dumps(res.to_json(), default=float, indent=1))
+    res.report_path = _write_report(res, turbine, out)
+    done(STAGES[5])
+    failed = [f["claim"] for f in res.findings if not f["holds"]]
+    if failed:
+        _log.info("predictive study: %d of %d claims do not hold here: %s", len(failed), len(res.findings),
+                  "; ".join(failed))
+    return res
+
+
+def _write_report(res: PredictiveResult, turbine: Any, out: Path) -> Path:
+    from windcontrol.plotting import predictive as P
+    from windcontrol.report import Report
+
+    s = res.settings
+    rep = Report("Predictive, adaptive and cyclic-pitch control (Bottasso) — reproduced", out)
+    rep.text(f"Turbine {turbine.name}. NMPC and RAPC on the six-state reduced collective-pitch model (the "
+             "reference law is the wind-scheduled MIMO LQR); cyclic pitch on the individual-pitch model with "
+             "power-law and horizontal shear, tower shadow and rotor up-tilt, every design with the closed-loop "
+             "periodic feed-forward (see windcontrol.control.ipc).")
+    rep.heading("Findings: the source's claims as inequalities")
+    rep.text("Each row: the claim, the numbers it is judged on, the criterion, and whether it holds on this run. "
+             "The three rows on '(c) slightly worse' judge the same claim three ways; see the cyclic-pitch "
+             "section for why they can disagree.")
+    rep.table([{k: ("yes" if v is True else "NO" if v is False else v) for k, v in r.items()} for r in res.findings],
+              "Findings", "findings.csv")
+    rep.heading("NMPC vs the reference LQR on an extreme operating gust")
+    e = res.eog
+    rep.table([{"controller": k, **{f"{n} cost": v for n, v in e[f"cost_{k}"].items()},
+                "largest rate use [%]": 100 * e["checks"][k]["rate_use"]} for k in ("nmpc", "lqr")],
+              f"EOG class I B at {s.eog_wind:g} m/s, pitch rate bounded to {s.pitch_rate_deg_s:g} deg/s for both",
+              "eog.csv")
+    rep.figure(P.fig_eog(res.traces["eog"]), "eog", "EOG: wind, rotor speed, pitch and pitch rate (bound dashed).")
+    rep.heading("RAPC vs the reference LQR and a tuned PID")
+    rep.text(f"The PID is the baseline pitch PI with (ω_n, ζ) = ({res.pid['omega_n']:g} rad/s, {res.pid['zeta']:g}) "
+             f"from a grid search on the nominal turbine on {s.pid_seeds} record(s) other than the evaluation's. "
+             f"Iced rotor: cp × {s.cp_factor:g}, ct × {s.ct_factor:g}; the controllers keep the nominal model.")
+    rep.table([{"rotor": k, **{n: v for n, v in r.items()}} for k, r in res.rapc.items()],
+              f"Regulation error (second half), Kaimal class B at {s.rapc_wind:g} m/s, seed {s.seed}", "rapc.csv")
+    rep.figure(P.fig_rapc(res.traces["rapc_iced"]), "rapc", "Iced rotor: rotor speed of the three controllers, and "
+               "the one-step prediction error of RAPC's augmented model against the reference model's.")
+    rep.heading("Collective vs cyclic pitch")
+    rep.text("Steady wind with shear, tower shadow and up-tilt. 'run': the simulation with the sampled, "
+             "rate-limited controller, metrics over its second half; 'orbit': the non-linear closed-loop periodic "
+             "steady state (orbit_metrics). At equal weights the designs differ in aggressiveness, so the 1P loads "
+             "are also compared at (a)'s pitch duty, on (a)'s traced load/duty trade-off. The model's periodic "
+             "content is small (A(ψ) varies by ~5 % of its largest entry), so all three cyclic designs lie within "
+             "about 1 % of each other by every measure.")
+    rep.table(res.cyclic["rows"], f"Cyclic pitch at {s.cyclic_wind:g} m/s", "cyclic.csv")
+    rep.figure(P.fig_cyclic(res.traces["cyclic"]), "cyclic", "Blade 1 root moment and pitch over the last two "
+               "revolutions: collective, (a) periodic and (c) averaged.")
+    rep.figure(P.fig_tradeoff(res.traces["cyclic"]), "tradeoff", "1P p2p against pitch duty on the orbit: (a)'s "
+               "trade-off traced by the pitch weight, and (b), (c) at the design weights.")
+    rep.settings({k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()})
+    return rep.write()

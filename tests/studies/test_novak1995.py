@@ -168,4 +168,5 @@ def test_cli_unknown_study_and_bad_output(tmp_path):
     assert r.returncode == 2
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1
-    assert "study: expected one of ['novak1995', 'dtd-autotune', 'crane', 'emulator'], found 'nosuch'" in lines[0]
+    assert ("study: expected one of ['novak1995', 'dtd-autotune', 'crane', 'emulator', 'predictive'], found "
+            "'nosuch'") in lines[0]

@@ -783,13 +783,7 @@ class PeriodicGainController:
 
     def step(self, params: Any, state: Any, measurement: Array, t: Array) -> tuple[Any, Array]:
         K, xs, us, lim, uff = params
-        n = K.shape[0]
-        s = jnp.mod(measurement[0], _TWO_PI) * n / _TWO_PI
-        i = jnp.floor(s).astype(jnp.int32) % n
-        a = s - jnp.floor(s)
-        Kp = K[i] * (1 - a) + K[(i + 1) % n] * a
-        up = uff[i] * (1 - a) + uff[(i + 1) % n] * a
-        u = jnp.clip(us + up - Kp @ (measurement[1:] - xs), lim[0], lim[1])
+        u = jnp.clip(_law(measurement[0], measurement[1:], (K, uff, xs, us)), lim[0], lim[1])
         u_prev = jnp.where(state[1] > 0, state[0], u)
         u = u_prev + jnp.clip(u - u_prev, -lim[2] * self.dt, lim[2] * self.dt)
         return (u, jnp.ones(())), u

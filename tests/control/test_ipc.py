@@ -31,6 +31,23 @@ def feedback_only(nrel5mw):
                    for m in ("collective", "periodic", "sampled", "averaged")}
 
 
+def _zoh_lift(A, B, h):
+    """Zero-order-hold lifting of x' = A(ψ_j)x + B(ψ_j)u over the revolution's len(A) steps of length h: the maps
+    x_j = Φ_j x_0 + Γ_j U (U all inputs of the revolution) for j = 0 … N, as a list of (Φ_j, Γ_j)."""
+    N, n, m = A.shape[0], A.shape[1], B.shape[2]
+    Phi, Gam, rows = np.eye(n), np.zeros((n, N * m)), []
+    for j in range(N):
+        rows.append((Phi.copy(), Gam.copy()))
+        M = np.zeros((n + m, n + m))
+        M[:n, :n], M[:n, n:] = A[j] * h, B[j] * h
+        E = scipy.linalg.expm(M)
+        Gam = E[:n, :n] @ Gam
+        Gam[:, j * m:(j + 1) * m] += E[:n, n:]
+        Phi = E[:n, :n] @ Phi
+    rows.append((Phi, Gam))
+    return rows
+
+
 def _lifted_forced_optimum(plant, turbine, wind, n_steps):
     """Independent reference for the optimum of the forced linear problem (:func:`ipc.forced_lq_cost`): ZOH
     discretisation of A(ψ), B(ψ) about the periodic trim over one revolution in ``n_steps`` steps, the periodicity
@@ -42,15 +59,9 @@ def _lifted_forced_optimum(plant, turbine, wind, n_steps):
     Q, R = ipc._weights(plant, None)
     n, m, T = 10, 3, 2 * math.pi / w
     h = T / n_steps
-    Phi, Gam, rows = np.eye(n), np.zeros((n, n_steps * m)), []
-    for j in range(n_steps):
-        rows.append((Phi.copy(), Gam.copy()))
-        M = np.zeros((n + m, n + m))
-        M[:n, :n], M[:n, n:] = A[j] * h, B[j] * h
-        E = scipy.linalg.expm(M)
-        Gam = E[:n, :n] @ Gam
-        Gam[:, j * m:(j + 1) * m] += E[:n, n:]
-        Phi = E[:n, :n] @ Phi
+    rows = _zoh_lift(A, B, h)
+    Phi, Gam = rows[-1]
+    rows = rows[:-1]
     S = np.linalg.solve(np.eye(n) - Phi, Gam)  # δ_0 = S V
     Lq, Lr = np.diag(np.sqrt(np.diag(Q))), np.diag(np.sqrt(np.diag(R)))  # both diagonal
     blocks, rhs = [], []
@@ -73,18 +84,13 @@ def _lifted_periodic_riccati(plant, turbine, wind, n_steps, inflow="sheared"):
     A, B, _, _, w = ipc.linear_periodic(plant, turbine, wind, n_steps, inflow)
     Q, R = ipc._weights(plant, None)
     n, m, h = 10, 3, 2 * math.pi / w / n_steps
-    Phi, Gam = np.eye(n), np.zeros((n, n_steps * m))
+    rows = _zoh_lift(A, B, h)
     qq, ss, rr = np.zeros((n, n)), np.zeros((n, n_steps * m)), np.kron(np.eye(n_steps), R) * h
-    for j in range(n_steps):
+    for Phi, Gam in rows[:-1]:
         qq += h * Phi.T @ Q @ Phi
         ss += h * Phi.T @ Q @ Gam
         rr += h * Gam.T @ Q @ Gam
-        M = np.zeros((n + m, n + m))
-        M[:n, :n], M[:n, n:] = A[j] * h, B[j] * h
-        E = scipy.linalg.expm(M)
-        Gam = E[:n, :n] @ Gam
-        Gam[:, j * m:(j + 1) * m] += E[:n, n:]
-        Phi = E[:n, :n] @ Phi
+    Phi, Gam = rows[-1]
     return scipy.linalg.solve_discrete_are(Phi, Gam, qq, rr, s=ss)
 
 

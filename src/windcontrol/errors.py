@@ -5,6 +5,8 @@ Every error message names the field (or matrix, or signal), what was expected an
 
 from __future__ import annotations
 
+import math
+
 __all__ = [
     "WindControlError",
     "ConfigError",
@@ -14,6 +16,7 @@ __all__ = [
     "DeviceError",
     "SafetyTrip",
     "SimulationError",
+    "require_positive",
 ]
 
 
@@ -54,3 +57,18 @@ class SimulationError(WindControlError, RuntimeError):
         self.time = time
         self.state = state
         self.partial = partial
+
+
+def require_positive(obj: object, names: tuple[str, ...], prefix: str = "") -> None:
+    """Check that the attributes ``names`` of ``obj`` (a settings dataclass) are positive finite numbers.
+
+    Raises
+    ------
+    ConfigError
+        ``{prefix}{name}: expected a positive number, found {value!r}`` for the first that is not (a bool is not a
+        number here).
+    """
+    for name in names:
+        v = getattr(obj, name)
+        if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ConfigError(f"{prefix}{name}: expected a positive number, found {v!r}")

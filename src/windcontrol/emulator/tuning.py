@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from windcontrol.errors import ConfigError
+from windcontrol.errors import ConfigError, require_positive
 
 __all__ = ["OscillationMetrics", "detect_oscillation", "TuningSettings", "Trial", "TuningResult", "RULES",
            "pi_from_ultimate", "tune_compensation", "torque_error"]
@@ -220,10 +220,7 @@ class TuningSettings:
     io_timeout: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("wind", "load", "kp_start", "kp_max", "trial_time", "period", "pi_limit"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name}: expected a positive number, found {v!r}")
+        require_positive(self, ("wind", "load", "kp_start", "kp_max", "trial_time", "period", "pi_limit"))
         if not (math.isfinite(self.kp_factor) and 1.05 <= self.kp_factor <= 4.0):
             raise ConfigError(f"kp_factor: expected 1.05–4, found {self.kp_factor!r}")
         if self.kp_max < self.kp_start:

@@ -37,7 +37,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from windcontrol.errors import ConfigError
+from windcontrol.errors import ConfigError, require_positive
 from windcontrol.models.hydraulic import CraneSpec, load_crane, reference_pressures
 from windcontrol.sim import simulate_batch
 from windcontrol.studies import crane_control as cc
@@ -100,12 +100,9 @@ class CraneSettings:
     quiet_after: float = 40.0
 
     def __post_init__(self) -> None:
-        for name in ("dt_ctrl", "dt_plant", "p_c", "lpv_alpha", "p_max", "v_max", "xi_max", "pmin_max",
-                     "step_deg_s", "small_step_deg_s", "step_duration", "lever_ramp", "step_time", "sequence_time",
-                     "mass_time", "quiet_after"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"settings.{name}: expected a positive number, found {v!r}")
+        require_positive(self, ("dt_ctrl", "dt_plant", "p_c", "lpv_alpha", "p_max", "v_max", "xi_max", "pmin_max",
+                                "step_deg_s", "small_step_deg_s", "step_duration", "lever_ramp", "step_time",
+                                "sequence_time", "mass_time", "quiet_after"), "settings.")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ConfigError(f"settings.seed: expected a non-negative integer, found {self.seed!r}")
         ratio = self.dt_ctrl / self.dt_plant

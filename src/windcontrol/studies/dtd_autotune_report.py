@@ -24,7 +24,7 @@ from windcontrol.analysis.energy import rayleigh_pdf
 from windcontrol.analysis.fatigue import lifetime_del
 from windcontrol.control.baseline import baseline_controller
 from windcontrol.control.damper import DamperDesign, manual_tuning
-from windcontrol.errors import ConfigError
+from windcontrol.errors import ConfigError, require_positive
 from windcontrol.models.turbine import load_turbine
 from windcontrol.plotting import dtd as P
 from windcontrol.report import Report
@@ -88,10 +88,7 @@ class StudySettings:
             raise ConfigError(f"wind_bins: expected positive mean winds [m/s], found {list(self.wind_bins)}")
         if isinstance(self.eval_seeds, bool) or not (isinstance(self.eval_seeds, int) and self.eval_seeds >= 2):
             raise ConfigError(f"eval_seeds: expected an integer ≥ 2 (paired statistics), found {self.eval_seeds!r}")
-        for f in ("bin_width", "v_mean", "eval_duration", "manual_zeta"):
-            v = getattr(self, f)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{f}: expected a positive number, found {v!r}")
+        require_positive(self, ("bin_width", "v_mean", "eval_duration", "manual_zeta"))
         cv = self.confidence_variant
         if cv is not None and not (isinstance(cv, int) and 0 <= cv < len(self.variants)):
             raise ConfigError(f"confidence_variant: expected None or an index below {len(self.variants)}, found {cv!r}")

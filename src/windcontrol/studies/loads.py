@@ -23,7 +23,7 @@ import numpy as np
 
 from windcontrol.analysis.energy import aep, weibull_pdf, weibull_scale_from_mean
 from windcontrol.analysis.fatigue import damage_equivalent_load, lifetime_del
-from windcontrol.errors import ConfigError
+from windcontrol.errors import ConfigError, require_positive
 from windcontrol.linear.operating import check_winds
 
 __all__ = ["LoadSweepSettings", "LoadSweepResult", "load_sweep", "wind_bin_weights", "CHANNELS", "SLOPES"]
@@ -60,10 +60,7 @@ class LoadSweepSettings:
     def __post_init__(self) -> None:
         if not (isinstance(self.seeds, int) and self.seeds >= 1):
             raise ConfigError(f"seeds: expected a positive integer, found {self.seeds!r}")
-        for name in ("duration", "dt", "v_mean", "k"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name}: expected a positive number, found {v!r}")
+        require_positive(self, ("duration", "dt", "v_mean", "k"))
         if not (math.isfinite(self.lead_in) and self.lead_in >= 0):
             raise ConfigError(f"lead_in: expected a non-negative time [s], found {self.lead_in!r}")
 

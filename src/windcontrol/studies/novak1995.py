@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from windcontrol.errors import ConfigError
+from windcontrol.errors import ConfigError, require_positive
 from windcontrol.models.turbine import Turbine, load_turbine
 from windcontrol.studies import novak_model as nm
 
@@ -80,11 +80,8 @@ class NovakSettings:
     grey_box_starts: int = 3
 
     def __post_init__(self) -> None:
-        for name in ("wind_mean", "hub_height", "dt_ctrl", "dt_plant", "nl_duration", "id_duration",
-                     "prbs_amplitude", "ts_kp", "tq_kp"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name}: expected a positive number, found {v!r}")
+        require_positive(self, ("wind_mean", "hub_height", "dt_ctrl", "dt_plant", "nl_duration", "id_duration",
+                                "prbs_amplitude", "ts_kp", "tq_kp"))
         if not 0 < self.intensity < 1:
             raise ConfigError(f"intensity: expected a turbulence intensity in (0, 1), found {self.intensity}")
         for name in ("alphas", "nl_alphas", "nl_filter_times"):

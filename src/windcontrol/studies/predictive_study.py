@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from windcontrol.errors import ConfigError
+from windcontrol.errors import ConfigError, require_positive
 
 __all__ = ["PredictiveSettings", "PredictiveResult", "STAGES", "run", "findings"]
 
@@ -60,11 +60,8 @@ class PredictiveSettings:
     cyclic_duration: float = 40.0
 
     def __post_init__(self) -> None:
-        for name in ("eog_wind", "eog_duration", "pitch_rate_deg_s", "rapc_wind", "rapc_duration", "cp_factor",
-                     "ct_factor", "cyclic_wind", "cyclic_duration"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"settings.{name}: expected a positive number, found {v!r}")
+        require_positive(self, ("eog_wind", "eog_duration", "pitch_rate_deg_s", "rapc_wind", "rapc_duration",
+                                "cp_factor", "ct_factor", "cyclic_wind", "cyclic_duration"), "settings.")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ConfigError(f"settings.seed: expected a non-negative integer, found {self.seed!r}")
         if not isinstance(self.pid_seeds, int) or isinstance(self.pid_seeds, bool) or self.pid_seeds < 1:

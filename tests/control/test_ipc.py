@@ -13,7 +13,7 @@ import scipy.linalg
 import scipy.optimize
 
 from windcontrol.control import ipc
-from windcontrol.errors import ConfigError, DesignError
+from windcontrol.errors import ConfigError, DataError, DesignError
 
 
 @pytest.fixture(scope="module")
@@ -305,6 +305,30 @@ def test_rotor_as_sensor_recovers_shear(cyclic):
     assert vs > 0.2 and vc > 1.0
     assert es == pytest.approx(vs, rel=0.1)
     assert ec == pytest.approx(vc, rel=0.1)
+
+
+def test_cyclic_law_designed_on_the_estimated_shear(cyclic, nrel5mw):
+    """The rotor as a sensor, closed: :func:`ipc.fit_shear` turns the collective run's estimate (V_s, V_c) into a
+    design model (α, κ fitted from a wrong start, α = 0.1, κ = 0), reproducing the estimate to 1e-8 m/s and the true
+    α within 1 % and κ within 5 % (seen −0.16 % / +2.3 %: the estimate's own error). The closed-loop (a) designed on
+    it and run on the true plant has an orbit cost within 0.1 % of the (a) designed on the truth (seen +0.008 %) —
+    a third of feedback only's would already fail — and cuts the 1P p2p below 0.1x collective."""
+    truth = ipc.ipc_plant(nrel5mw)
+    es, ec = cyclic["shear_estimate"]
+    fitted = ipc.fit_shear(ipc.ipc_plant(nrel5mw, shear=0.1, shear_h=0.0), 16.0, es, ec)
+    _, fs, fc = ipc.wind_harmonics(fitted, 16.0)
+    assert abs(fs - es) < 1e-8 and abs(fc - ec) < 1e-8
+    assert fitted.params.shear == pytest.approx(0.2, rel=0.01)
+    assert fitted.params.shear_h == pytest.approx(0.05, rel=0.05)
+    d = ipc.periodic_lqr(fitted, nrel5mw, 16.0)
+    o = ipc.orbit_metrics(d, truth, nrel5mw)
+    m = cyclic["metrics"]
+    assert o["cost"] == pytest.approx(m["periodic"]["orbit"]["cost"], rel=1e-3)
+    assert o["p2p_1p"] < 0.1 * m["collective"]["orbit"]["p2p_1p"]
+    with pytest.raises(DataError, match="vs, vc"):
+        ipc.fit_shear(truth, 16.0, float("nan"), 1.0)
+    with pytest.raises(DataError, match="vc: expected a vertical 1P term"):
+        ipc.fit_shear(truth, 16.0, 0.5, -1.0)
 
 
 def _rhs_reference(plant, x, u, v, tilt, old_formula=False):

@@ -75,7 +75,8 @@ the shear). The source found (c) slightly worse; here all three are within ~1 % 
 model's periodic content is small. At the 16 m/s trim pitch (~11.6°) the table's c_T falls with λ, so the
 tilted rotor's advancing blade (ψ_i = π/2) carries *less* thrust: the tilt's 1P partly offsets that of the
 horizontal shear κ > 0 (collective 1P p2p 4.18 MN m with tilt, 4.29 without).
-:func:`estimate_shear` reconstructs V_s, V_c of V(t, ψ) = V_0 + V_s sin ψ + V_c cos ψ from the blade-root moments.
+:func:`estimate_shear` reconstructs V_s, V_c of V(t, ψ) = V_0 + V_s sin ψ + V_c cos ψ from the blade-root moments;
+:func:`fit_shear` turns them into a design model (α, κ) for the cyclic law.
 """
 
 from __future__ import annotations
@@ -96,8 +97,8 @@ from windcontrol.models.plant import Plant
 
 __all__ = ["IPCParams", "ipc_plant", "IPCDesign", "PeriodicGainController", "linear_periodic", "periodic_lqr",
            "sampled_lqr", "averaged_lqr", "collective_lqr", "blade_load_metrics", "estimate_shear",
-           "wind_harmonics", "linear_lq_cost", "forced_lq_cost", "orbit_metrics", "compare_cyclic", "periodic_trim",
-           "IPC_WEIGHTS", "DEFAULT_TILT"]
+           "wind_harmonics", "fit_shear", "linear_lq_cost", "forced_lq_cost", "orbit_metrics", "compare_cyclic",
+           "periodic_trim", "IPC_WEIGHTS", "DEFAULT_TILT"]
 
 Array = jax.Array
 _log = logging.getLogger(__name__)
@@ -818,6 +819,48 @@ def wind_harmonics(plant: Plant, wind: float, n: int = 3600) -> tuple[float, flo
     psi = _TWO_PI * np.arange(n) / n
     v = np.asarray(jax.vmap(lambda s: _blade_wind(s, jnp.float64(wind), plant.params))(jnp.asarray(psi)))
     return float(v.mean()), float(2 * np.mean(v * np.sin(psi))), float(2 * np.mean(v * np.cos(psi)))
+
+
+def fit_shear(plant: Plant, wind: float, vs: float, vc: float, *, tol: float = 1e-9, max_iterations: int = 30
+              ) -> Plant:
+    """The rotor as a sensor, closed: a copy of ``plant`` whose vertical shear exponent α and horizontal shear κ
+    reproduce the 1P coefficients V_s, V_c [m/s] of the blade-local wind at ``wind`` [m/s] (e.g. from
+    :func:`estimate_shear`), tower shadow, tilt and everything else kept — the design model for a cyclic-pitch
+    law when the shear is measured rather than known. Newton on (α, κ) with a forward-difference Jacobian (the map
+    is smooth and nearly diagonal: V_s ∝ κ, V_c grows with α).
+
+    Parameters
+    ----------
+    wind : hub wind [m/s];  vs, vc : target V_s, V_c [m/s];  tol : on |V(α, κ) − target| [m/s]
+
+    Raises
+    ------
+    DataError
+        Non-finite targets; a fit outside the model's range (α < 0); no convergence within ``max_iterations``.
+    """
+    if not all(isinstance(v, int | float) and math.isfinite(v) for v in (wind, vs, vc)) or wind <= 0:
+        raise DataError(f"wind, vs, vc: expected a positive wind and finite shear terms [m/s], found "
+                        f"{wind!r}, {vs!r}, {vc!r}")
+    target = np.array([vs, vc], dtype=float)
+
+    def harmonics(z):
+        q = replace(plant, params=replace(plant.params, shear=float(z[0]), shear_h=float(z[1])))
+        return np.array(wind_harmonics(q, wind)[1:]), q
+
+    z = np.array([plant.params.shear, plant.params.shear_h], dtype=float)
+    for _ in range(max_iterations):
+        h, q = harmonics(z)
+        r = h - target
+        if np.max(np.abs(r)) <= tol:
+            if z[0] < 0:
+                raise DataError(f"vc: expected a vertical 1P term that a shear exponent >= 0 explains, found "
+                                f"{vc:.4g} m/s (fitted α = {z[0]:.3g})")
+            return q
+        J = np.column_stack([(harmonics(z + dz)[0] - h) / dz[k] for k, dz in
+                             enumerate(np.diag([1e-6, 1e-6]))])
+        z = z - np.linalg.solve(J, r)
+    raise DataError(f"vs, vc: expected shear terms the model can reproduce within {max_iterations} Newton steps, "
+                    f"found a residual of {np.max(np.abs(r)):.3g} m/s")
 
 
 def estimate_shear(result: Any, plant: Plant, turbine: Any, wind: float, t_from: float) -> tuple[float, float]:

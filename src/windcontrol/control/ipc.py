@@ -469,7 +469,6 @@ def linear_periodic(plant: Plant, turbine: Any, wind: float, n_psi: int, inflow:
     vary with ψ). The periodic trim includes the tilt.
     """
     _check_inflow(inflow)
-    psis = _TWO_PI * np.arange(n_psi) / n_psi
     if inflow == "uniform":
         xbar, u, w = _trim(plant, turbine, wind)
         X = np.repeat(xbar[None], n_psi, axis=0)
@@ -477,9 +476,15 @@ def linear_periodic(plant: Plant, turbine: Any, wind: float, n_psi: int, inflow:
         X, beta, w = periodic_trim(plant, turbine, wind, n_psi)
         u = np.full(3, beta)
         xbar = _orbit_solution(plant, turbine, wind)[0].mean(0)
-    A, B = _jac_psi(plant.params, jnp.asarray(X), jnp.asarray(np.broadcast_to(u, (n_psi, 3))), jnp.float64(wind),
-                    jnp.asarray(psis))
-    return np.asarray(A), np.asarray(B), xbar, u, w
+    A, B = _jacobians_on_grid(plant.params, wind, X, np.broadcast_to(u, (n_psi, 3)))
+    return A, B, xbar, u, w
+
+
+def _jacobians_on_grid(p: IPCParams, wind: float, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A(ψ_j), B(ψ_j) at the orbit samples X (n, 10), U (n, 3) on ψ_j = 2πj/n."""
+    n = X.shape[0]
+    A, B = _jac_psi(p, jnp.asarray(X), jnp.asarray(U), jnp.float64(wind), jnp.asarray(_TWO_PI * np.arange(n) / n))
+    return np.asarray(A), np.asarray(B)
 
 
 def _weights(plant: Plant, weights: dict[str, float] | None) -> tuple[np.ndarray, np.ndarray]:
@@ -561,8 +566,7 @@ def _solve_law(method: str, p: IPCParams, wind: float, w: float, Q: np.ndarray, 
     n_psi = st.n_psi
     ng = {"periodic": n_psi * 2 * st.substeps, "sampled": st.n_samples}.get(method, n_psi)
     Xg, Ug = _sample(X, ng), _sample(U, ng)
-    A, B = (np.asarray(a) for a in _jac_psi(p, jnp.asarray(Xg), jnp.asarray(Ug), jnp.float64(wind),
-                                            jnp.asarray(_TWO_PI * np.arange(ng) / ng)))
+    A, B = _jacobians_on_grid(p, wind, Xg, Ug)
     r = _sample(X, n_psi) - xref[None]
     s = _sample(U, n_psi) - beta
     if not forced:
@@ -587,6 +591,8 @@ def _solve_law(method: str, p: IPCParams, wind: float, w: float, Q: np.ndarray, 
         i1 = (i0 + 1) % ng
         a = (sgrid - np.floor(sgrid))[:, None]
         K = Ks[i0] * (1 - a[:, :, None]) + Ks[i1] * a[:, :, None]
+        if not forced:
+            return K, np.zeros((n_psi, 3)), Ss, 0, None
         Bi = B[i0] * (1 - a[:, :, None]) + B[i1] * a[:, :, None]
         lam = np.array([_lti_costate(A[i] - B[i] @ Ks[i], r @ Q - (s @ B[i].T) @ Ss[i], w) for i in range(ng)])
         j = np.arange(n_psi)
@@ -598,9 +604,12 @@ def _solve_law(method: str, p: IPCParams, wind: float, w: float, Q: np.ndarray, 
     Bc, Rc = Bb @ G, G.T @ R @ G
     sc = s @ np.linalg.pinv(G).T
     res = lqr(Ab, Bc, Q, Rc)
+    K = np.repeat((G @ res.K)[None], n_psi, axis=0)
+    if not forced:
+        return K, np.zeros((n_psi, 3)), res.S[None], 0, None
     lam = _lti_costate(Ab - Bc @ res.K, r @ Q - (sc @ Bc.T) @ res.S, w)
     uff = (r @ res.K.T - lam @ (Bc @ np.linalg.inv(Rc))) @ G.T
-    return np.repeat((G @ res.K)[None], n_psi, axis=0), uff, res.S[None], 0, None
+    return K, uff, res.S[None], 0, None
 
 
 def _periodic_riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, w: float, Qr: np.ndarray,
@@ -797,6 +806,13 @@ class PeriodicGainController:
 # ------------------------------------------------------------------------------------------------------
 # Metrics, the rotor as a sensor, comparison
 # ------------------------------------------------------------------------------------------------------
+def _p2p_1p(m: np.ndarray, psi_i: np.ndarray, wt: np.ndarray | None = None) -> float:
+    """Peak-to-peak [N m] of the 1P harmonic of a blade's moment ``m`` over its azimuth ``psi_i`` [rad] (time
+    weights ``wt`` summing to 1; default uniform)."""
+    wt = np.full(m.size, 1.0 / m.size) if wt is None else wt
+    return 2.0 * abs(2.0 * np.sum(wt * (m - np.sum(wt * m)) * np.exp(-1j * psi_i)))
+
+
 def blade_load_metrics(result: Any, t_from: float) -> dict[str, float]:
     """1P and total peak-to-peak of the out-of-plane root moments [N m] and pitch duty (mean |β̇|) [rad/s] for
     ``t ≥ t_from`` [s] (averaged over the blades)."""
@@ -806,9 +822,7 @@ def blade_load_metrics(result: Any, t_from: float) -> dict[str, float]:
     p2p, amp1, duty = [], [], []
     for i in range(3):
         m = np.asarray(result[f"root_moment_{i + 1}"])[sel]
-        psi_i = psi + _TWO_PI * i / 3
-        c = 2.0 * np.mean((m - m.mean()) * np.exp(-1j * psi_i))
-        amp1.append(2.0 * abs(c))
+        amp1.append(_p2p_1p(m, psi + _TWO_PI * i / 3))
         p2p.append(float(m.max() - m.min()))
         duty.append(float(np.mean(np.abs(np.diff(np.asarray(result[f"pitch_{i + 1}"])[sel]))) / dt))
     return {"p2p_1p": float(np.mean(amp1)), "p2p": float(np.mean(p2p)), "pitch_duty": float(np.mean(duty))}
@@ -1055,8 +1069,7 @@ def orbit_metrics(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dic
     m = p.r_c * p.flap_stiffness * X[:, 4:7]
     amp, p2p, duty = [], [], []
     for i in range(3):
-        c = 2.0 * np.sum(wt * (m[:, i] - np.sum(wt * m[:, i])) * np.exp(-1j * (psi + _TWO_PI * i / 3)))
-        amp.append(2.0 * abs(c))
+        amp.append(_p2p_1p(m[:, i], psi + _TWO_PI * i / 3, wt))
         p2p.append(float(m[:, i].max() - m[:, i].min()))
         duty.append(float(np.sum(wt * np.abs(U[:, i] - X[:, 1 + i])) / p.pitch_tau))
     Q, R = _weights(plant, weights)

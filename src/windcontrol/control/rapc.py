@@ -229,7 +229,8 @@ class RAPCController:
         err_aug = jnp.where(first, 0.0, jnp.abs(y - y_hat))
         err_ref = jnp.where(first, 0.0, jnp.abs(y))
         # 2. control correction: one Adam step on the gradient of the predicted cost
-        u_prev = jnp.where(first, jnp.clip(lqr_law(p.lqr, x, v), p.lqr.lower, p.lqr.upper), state.u_prev)
+        u_lqr = lqr_law(p.lqr, x, v)
+        u_prev = jnp.where(first, jnp.clip(u_lqr, p.lqr.lower, p.lqr.upper), state.u_prev)
         g = jax.grad(_predicted_cost, argnums=2)(S, p, state.pc, ekf_s.x[:_n_weights(5, S.n_hidden_model, 2)],
                                                  x, v, u_prev)
         g = jnp.where(jnp.all(jnp.isfinite(g)), g, 0.0)
@@ -239,7 +240,7 @@ class RAPCController:
         pc = state.pc - S.learning_rate * (m / (1 - 0.9**kk)) / (jnp.sqrt(s / (1 - 0.999**kk)) + 1e-8)
         # 3. command: reference law + the correction's first nodal value
         du = _correction(S, p, pc, x, v)[0]
-        u = bound_command(p.lqr, lqr_law(p.lqr, x, v) + du, u_prev, S.dt)
+        u = bound_command(p.lqr, u_lqr + du, u_prev, S.dt)
         new = RAPCState(ekf_s, pc, m, s, x, u, v, state.k + 1, err_aug, err_ref)
         return new, u
 

@@ -5,6 +5,8 @@ Every process a fixture starts is stopped in its finaliser (SIGTERM, then SIGKIL
 
 from __future__ import annotations
 
+import socket
+
 import pytest
 
 from windcontrol.emulator.rig import RigControl
@@ -29,3 +31,15 @@ def small300w():
     from windcontrol.models.turbine import load_turbine
 
     return load_turbine("small300w")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="session")
+def free_port():
+    """A callable giving a TCP port on 127.0.0.1 that was free a moment ago (the OS picks it)."""
+    return _free_port

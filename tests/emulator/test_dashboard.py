@@ -16,7 +16,6 @@ import json
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -35,12 +34,6 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-f
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 TOKEN = "tok-3141"
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Debian's chromium (make test installs it)")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _get(url: str, path: str, token: str | None = TOKEN) -> dict:
@@ -72,9 +65,9 @@ def _wait(pred, timeout: float, what: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def emulate(tmp_path_factory):
+def emulate(tmp_path_factory, free_port):
     tmp = tmp_path_factory.mktemp("emulate")
-    port = _free_port()
+    port = free_port()
     url = f"http://127.0.0.1:{port}/"
     proc = subprocess.Popen([sys.executable, "-m", "windcontrol.cli", "emulate", "--turbine", "small300w",
                              "--rig", "virtual", "--http", f"127.0.0.1:{port}", "--wind", "9", "--token", TOKEN,
@@ -299,14 +292,14 @@ def _cli_start(*args: str) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True)
 
 
-def test_estop_from_the_cli(page, emulate):
+def test_estop_from_the_cli(page, emulate, free_port):
     url, port = emulate["url"], emulate["port"]
     _ready(page, url, 9.0)
     # bad input first (both at once, to save a CLI start-up): a wrong token and an unreachable dashboard are one
     # line and exit 2, nothing tripped
     bad = {"--token: expected the dashboard's token": _cli_start("estop", "--http", f"127.0.0.1:{port}", "--token",
                                                                "wrong"),
-           "--http: expected a running dashboard at": _cli_start("estop", "--http", f"127.0.0.1:{_free_port()}")}
+           "--http: expected a running dashboard at": _cli_start("estop", "--http", f"127.0.0.1:{free_port()}")}
     for expected, proc in bad.items():
         _, err = proc.communicate(timeout=60)
         lines = [ln for ln in err.splitlines() if ln.strip()]

@@ -9,7 +9,6 @@ Waits are polls with deadlines of several seconds (loaded 2-core machine); nothi
 from __future__ import annotations
 
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -22,21 +21,15 @@ from windcontrol.emulator.rig import RigControl
 from windcontrol.emulator.session import start_virtual_rig, stop_process
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_signal_leaves_torque_reference_zero(tmp_path, sig, status):
+def test_signal_leaves_torque_reference_zero(tmp_path, sig, status, free_port):
     rig, ports = start_virtual_rig(tmp_path / "ports.json", seed=5, load=2.0)
     ctl = RigControl(ports["control"])
     emu = None
     try:
         ctl.set("omega", round(steady_state(load_turbine("small300w"), 9.0, 2.0)["omega"], 3))
         emu = subprocess.Popen([sys.executable, "-m", "windcontrol.cli", "emulate", "--turbine", "small300w",
-                                "--rig", str(tmp_path / "ports.json"), "--http", f"127.0.0.1:{_free_port()}",
+                                "--rig", str(tmp_path / "ports.json"), "--http", f"127.0.0.1:{free_port()}",
                                 "--wind", "9", "--io-timeout", "0.008"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         # the loop drives the rig: near the 9 m/s equilibrium the turbine's aero torque is a few N m

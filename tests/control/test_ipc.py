@@ -294,6 +294,72 @@ def test_averaged_vs_periodic_on_forced_loads(cyclic):
     assert np.abs(K["periodic"].K - K["averaged"].K).max() > 0.03 * np.abs(K["averaged"].K).max()
 
 
+
+def test_turbulent_loads_periodic_and_sampled_alike_averaged_slightly_worse(cyclic, nrel5mw):
+    """The designs of the comparison in turbulent sheared wind (Kaimal class C at 16 m/s, uniform over the rotor, on
+    top of the plant's shear, shadow and tilt; 4 seeded 200 s records, the last 180 s, common random numbers).
+
+    There the feedback gains matter, and the RMS root moment orders as the source found: (c) above (a) on every
+    record (seen +0.14 … +0.21 %, mean +0.18 %), (b) within a fraction of that (mean seen −0.003 %; asserted below
+    half of (c)'s excess). (Across 3 plants × 2 classes × 4 records, BENCHMARKS.md: (c) above (a) 24/24, +0.06 …
+    +0.38 %.) (c) is also above (a) on the design criterion along every record (seen +0.10 %); cyclic pitch halves
+    the RMS against collective (seen ×2.1) and the m = 10 DEL (×1.9). What the test does not claim: (c)'s DEL is
+    *lower* than (a)'s here (seen −1.0 %: it attenuates the deterministic 1P a little more, at more duty, see
+    above), so the ordering holds for the RMS and the criterion, not for every load measure."""
+    plant = ipc.ipc_plant(nrel5mw)
+    r = ipc.turbulent_loads(cyclic["designs"], plant, nrel5mw)
+    m = r["metrics"]
+    a, b, c, col = m["periodic"], m["sampled"], m["averaged"], m["collective"]
+    assert r["seeds"] == (0, 1, 2, 3) and a["rms_moment"].shape == (4,)
+    exc_c = c["rms_moment"] / a["rms_moment"] - 1
+    exc_b = b["rms_moment"].mean() / a["rms_moment"].mean() - 1
+    assert np.all(exc_c > 0) and exc_c.mean() < 0.02
+    assert abs(exc_b) < 0.5 * exc_c.mean()
+    assert np.all(c["cost"] > a["cost"])
+    assert np.all(col["rms_moment"] > 1.5 * a["rms_moment"]) and np.all(col["del_moment"] > 1.5 * a["del_moment"])
+    # the batched P × S grid is indexed right: design (c), record 2 re-run alone with the same wind record
+    from windcontrol.models.wind import WindSeries
+    from windcontrol.sim import simulate
+
+    ctrl = ipc.PeriodicGainController.from_design(cyclic["designs"]["averaged"], plant, 0.01)
+    x0, u0 = ctrl.initial_plant_state(plant, 16.0)
+    one = simulate(plant, ctrl, WindSeries(0.01, r["wind"].values[2]), duration=200.0, dt_plant=0.01, x0=x0, u0=u0,
+                   log=["root_moment_1", "root_moment_2", "root_moment_3"])
+    sel = one.time >= 20.0
+    rms = np.mean([np.std(one[f"root_moment_{i}"][sel]) for i in (1, 2, 3)])
+    assert rms == pytest.approx(c["rms_moment"][2], rel=1e-9)
+
+
+def test_turbulent_loads_feedback_only_order_periodic_sampled_averaged(feedback_only, nrel5mw):
+    """The source's designs (full-state-feedback LQR, no feed-forward) in the same turbulent sheared wind: the LQR
+    gains are optimal against a broadband disturbance, and there every load measure orders (a) < (b) < (c) — RMS
+    root moment (seen +0.108 % / +0.151 % over (a)), m = 10 DEL (+0.06 % / +0.27 %) and the design criterion
+    (+0.20 % / +0.37 %), means over the 4 records — with (c)'s pitch duty equal to (a)'s (seen +0.002 %; asserted
+    within 0.5 %), so (c) is not cheaper in pitch activity for it. The same order holds in all 6 plants × classes of
+    BENCHMARKS.md."""
+    plant, d = feedback_only
+    m = ipc.turbulent_loads(d, plant, nrel5mw)["metrics"]
+    for q in ("rms_moment", "del_moment", "cost"):
+        a, b, c = (m[k][q].mean() for k in ("periodic", "sampled", "averaged"))
+        assert a < b < c < 1.02 * a, q
+    assert abs(m["averaged"]["pitch_duty"].mean() / m["periodic"]["pitch_duty"].mean() - 1) < 5e-3
+    assert m["collective"]["rms_moment"].mean() > 1.5 * m["periodic"]["rms_moment"].mean()
+
+
+def test_turbulent_loads_errors(cyclic, nrel5mw):
+    plant = ipc.ipc_plant(nrel5mw)
+    d = cyclic["designs"]
+    other = {"periodic": d["periodic"], "x": ipc.collective_lqr(plant, nrel5mw, 14.0, feedforward="none")}
+    for kw, msg in (({"designs": {}}, "designs: expected at least one"),
+                    ({"designs": other}, "designs: expected designs for one mean wind"),
+                    ({"t_from": 200.0}, "t_from: expected"), ({"t_from": -1.0}, "t_from: expected"),
+                    ({"seeds": ()}, "seeds: expected at least one"), ({"duration": 0.0}, "duration: expected"),
+                    ({"wohler": float("nan")}, "wohler: expected"), ({"dt": True}, "dt: expected"),
+                    ({"turbulence_class": "Z"}, "turbulence_class")):
+        args = {"designs": {"periodic": d["periodic"]}, **kw}
+        with pytest.raises(ConfigError, match=msg):
+            ipc.turbulent_loads(args.pop("designs"), plant, nrel5mw, **args)
+
 def test_rotor_as_sensor_recovers_shear(cyclic):
     """V_s (horizontal) and V_c (vertical) from the blade-root moments of the collective run, against the 1P
     Fourier coefficients of the model's blade-local wind (shear + tower shadow); 10 % tolerance: the estimator uses

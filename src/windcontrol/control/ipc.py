@@ -84,6 +84,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
 from typing import Any
 
 import jax
@@ -98,6 +99,7 @@ from windcontrol.models.plant import Plant
 __all__ = ["IPCParams", "ipc_plant", "IPCDesign", "PeriodicGainController", "linear_periodic", "periodic_lqr",
            "sampled_lqr", "averaged_lqr", "collective_lqr", "blade_load_metrics", "estimate_shear",
            "wind_harmonics", "fit_shear", "linear_lq_cost", "forced_lq_cost", "orbit_metrics", "compare_cyclic",
+           "turbulent_loads",
            "periodic_trim", "IPC_WEIGHTS", "DEFAULT_TILT"]
 
 Array = jax.Array
@@ -1078,6 +1080,86 @@ def orbit_metrics(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dic
     return {"p2p_1p": float(np.mean(amp)), "p2p": float(np.mean(p2p)), "pitch_duty": float(np.mean(duty)),
             "cost": cost}
 
+
+
+def turbulent_loads(designs: dict[str, IPCDesign], plant: Plant, turbine: Any, *, duration: float = 200.0,
+                    t_from: float = 20.0, seeds: tuple[int, ...] = (0, 1, 2, 3), turbulence_class: str = "C",
+                    dt: float = 0.01, wohler: float = 10.0, rate_max: float = math.radians(10.0),
+                    weights: dict[str, float] | None = None) -> dict[str, Any]:
+    """The designs in turbulent sheared wind: every law runs on the same seeded Kaimal hub-wind records (common
+    random numbers, one batched simulation) with the plant's shear, tower shadow and tilt on top.
+
+    The hub wind of :func:`windcontrol.models.wind.kaimal_batch` (mean: the designs' wind; IEC class
+    ``turbulence_class``) is uniform over the rotor: the blades see the shear's 1P plus the record, not the 1P of
+    rotationally sampled turbulence, so the figures are for the feedback's turbulence response and the deterministic
+    1P together. Controller as in :func:`compare_cyclic` (10 ms, pitch rate limited to ``rate_max``).
+
+    Returns
+    -------
+    dict: ``metrics`` {name: {``rms_moment`` [N m] (std of the out-of-plane root moment), ``del_moment`` [N m]
+    (damage-equivalent load range, Wöhler exponent ``wohler``, 1 Hz equivalent cycles), ``pitch_duty`` mean|β̇|
+    [rad/s], ``pitch_rms`` std of β [rad] (each averaged over the blades), ``speed_rms`` std of ω [rad/s],
+    ``cost``: the time-mean of the design criterion (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*) with
+    ``weights`` (as :func:`orbit_metrics`, here along the turbulent run) [1/s]; each of shape (len(seeds),), over
+    t ≥ ``t_from``}}, ``seeds``, ``wind`` (the records) and ``results`` (the batched
+    SimResult, scenario index p·S + s for design p and seed s).
+
+    Raises
+    ------
+    ConfigError
+        No designs, or designs for different winds; ``t_from`` not in [0, duration); no seeds; a non-positive
+        ``duration``, ``dt``, ``wohler`` or ``rate_max``; an unknown turbulence class (named).
+    """
+    from windcontrol.analysis.fatigue import damage_equivalent_load
+    from windcontrol.errors import require_positive
+    from windcontrol.models.wind import kaimal_batch
+    from windcontrol.sim import simulate_batch
+
+    if not designs:
+        raise ConfigError("designs: expected at least one IPCDesign, found none")
+    winds = {float(d.wind) for d in designs.values()}
+    if len(winds) != 1:
+        raise ConfigError(f"designs: expected designs for one mean wind, found {sorted(winds)} m/s")
+    require_positive(SimpleNamespace(duration=duration, dt=dt, wohler=wohler, rate_max=rate_max),
+                     ("duration", "dt", "wohler", "rate_max"))
+    if not (isinstance(t_from, int | float) and 0.0 <= t_from < duration):
+        raise ConfigError(f"t_from: expected a start of the evaluation in [0, duration = {duration:g}) s, "
+                          f"found {t_from!r}")
+    seeds = tuple(seeds)
+    if not seeds:
+        raise ConfigError("seeds: expected at least one wind seed, found none")
+    mean = winds.pop()
+    names = list(designs)
+    ctrls = [PeriodicGainController.from_design(designs[k], plant, dt, rate_max) for k in names]
+    wind = kaimal_batch(mean, duration, dt, seeds, hub_height=turbine.hub_height, turbulence_class=turbulence_class)
+    x0, u0 = ctrls[0].initial_plant_state(plant, mean)
+    log = ["omega_r", *[f"{s}_{i}" for s in ("pitch", "root_moment", "pitch_cmd") for i in (1, 2, 3)]]
+    Q, R = _weights(plant, weights)
+    kq = plant.params.r_c * plant.params.flap_stiffness
+    res = simulate_batch(plant, ctrls[0], wind, duration=duration, dt_plant=dt, controller_params=[c.params for c in
+                         ctrls], common_random_numbers=True, x0=x0, u0=u0, log=log)
+    sel = np.asarray(res.time) >= t_from
+    window = float(np.sum(sel)) * dt
+    n_s = len(seeds)
+    metrics = {}
+    for p, k in enumerate(names):
+        rows = slice(p * n_s, (p + 1) * n_s)
+        m = np.stack([np.asarray(res[f"root_moment_{i}"])[rows][:, sel] for i in (1, 2, 3)])  # (3, S, n)
+        b = np.stack([np.asarray(res[f"pitch_{i}"])[rows][:, sel] for i in (1, 2, 3)])
+        u = np.stack([np.asarray(res[f"pitch_cmd_{i}"])[rows][:, sel] for i in (1, 2, 3)])
+        w_om = np.asarray(res["omega_r"])[rows][:, sel]
+        xt, ut = designs[k].x_trim, designs[k].u_trim
+        cost = Q[0, 0] * (w_om - xt[0]) ** 2
+        for i in range(3):
+            cost = cost + Q[4 + i, 4 + i] * (m[i] / kq - xt[4 + i]) ** 2 + Q[1 + i, 1 + i] * (b[i] - xt[1 + i]) ** 2
+            cost = cost + R[i, i] * (u[i] - ut[i]) ** 2
+        dels = np.array([[damage_equivalent_load(m[i, j], wohler, duration=window) for j in range(n_s)]
+                         for i in range(3)])
+        metrics[k] = {"rms_moment": m.std(axis=2).mean(axis=0), "del_moment": dels.mean(axis=0),
+                      "pitch_duty": (np.abs(np.diff(b, axis=2)).mean(axis=2) / dt).mean(axis=0),
+                      "pitch_rms": b.std(axis=2).mean(axis=0),
+                      "speed_rms": w_om.std(axis=1), "cost": cost.mean(axis=1)}
+    return {"metrics": metrics, "seeds": seeds, "wind": wind, "results": res}
 
 _DUTY_SCALES = (0.94, 1.0, 1.06)  # pitch-weight scales of the (a) designs that trace its load/duty trade-off
 

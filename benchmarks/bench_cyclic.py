@@ -7,6 +7,9 @@ NREL 5-MW at 16 m/s, α = 0.2, κ = 0.05, tower shadow 0.1 / 0.25 rad, 5° up-ti
 non-linear run with metrics over its second half, plus the closed-loop periodic orbit (:func:`ipc.orbit_metrics`).
 Rows: feedback only (``feedforward="none"``) and the default closed-loop feed-forward; the latter also without tilt
 and at half the shear and shadow (``--quick`` skips these two). Deterministic (seeded initial deviations).
+
+Then the designs in turbulent sheared wind (:func:`ipc.turbulent_loads`: Kaimal classes C and A at 16 m/s, 4 seeded
+200 s records, the last 180 s) for both variants and the three plants (``--quick``: the default plant, class C).
 """
 
 from __future__ import annotations
@@ -44,6 +47,26 @@ def _row(tag: str, out: dict) -> None:
     print(f"| {tag}: closed-loop iterations | {it} |")
 
 
+def _turbulent_rows(tag: str, designs: dict, plant, tb, classes: tuple[str, ...]) -> None:
+    for tc in classes:
+        t0 = time.perf_counter()
+        m = ipc.turbulent_loads(designs, plant, tb, turbulence_class=tc)["metrics"]
+        wall = time.perf_counter() - t0
+        a = m["periodic"]
+        cells = []
+        for q, name in (("rms_moment", "RMS M"), ("del_moment", "DEL10 M"), ("cost", "cost"), ("pitch_duty", "duty")):
+            rel = [f"{100 * (m[k][q].mean() / a[q].mean() - 1):+.3f} % ({int(np.sum(m[k][q] > a[q]))}/4)"
+                   for k in ("sampled", "averaged")]
+            cells.append(f"{name} {rel[0]} / {rel[1]}")
+        col = m["collective"]
+        print(f"| {tag}, turbulence {tc}: (b) / (c) vs (a), mean of 4 records (records above (a)) | "
+              f"{'; '.join(cells)} |")
+        print(f"| {tag}, turbulence {tc}: (a) RMS / DEL10 root moment [MN m], collective over (a) | "
+              f"{a['rms_moment'].mean() / 1e6:.4f} / {a['del_moment'].mean() / 1e6:.4f}; "
+              f"×{col['rms_moment'].mean() / a['rms_moment'].mean():.2f} / "
+              f"×{col['del_moment'].mean() / a['del_moment'].mean():.2f} (turbulent_loads {wall:.1f} s) |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the no-tilt and half-shear variants")
@@ -60,7 +83,8 @@ def main() -> None:
             getattr(ipc, f"{k}_lqr")(plant, tb, 16.0, feedforward=ff)
             print(f"| {k}, feedforward={ff} | {time.perf_counter() - t0:.2f} |")
     print("\n| comparison | figure |\n|---|---|")
-    _row("feedback only, tilt 5°", ipc.compare_cyclic(tb, 16.0, duration=30.0, feedforward="none", plant=plant))
+    fb = ipc.compare_cyclic(tb, 16.0, duration=30.0, feedforward="none", plant=plant)
+    _row("feedback only, tilt 5°", fb)
     t0 = time.perf_counter()
     out = ipc.compare_cyclic(tb, 16.0, duration=30.0, plant=plant)
     wall = time.perf_counter() - t0
@@ -69,10 +93,20 @@ def main() -> None:
     vs, vc = out["shear_true"]
     es, ec = out["shear_estimate"]
     print(f"| rotor as sensor V_s / V_c [m/s] (true {vs:.3f} / {vc:.3f}) | {es:.3f} / {ec:.3f} |")
+    variants = {}
     if not args.quick:
-        _row("closed-loop ff, tilt 0", ipc.compare_cyclic(tb, 16.0, duration=30.0, plant=ipc.ipc_plant(tb, tilt=0.0)))
-        _row("closed-loop ff, half shear/shadow", ipc.compare_cyclic(
-            tb, 16.0, duration=30.0, plant=ipc.ipc_plant(tb, shear=0.1, shear_h=0.025, shadow=0.05)))
+        for tag, pl in (("tilt 0", ipc.ipc_plant(tb, tilt=0.0)),
+                        ("half shear/shadow", ipc.ipc_plant(tb, shear=0.1, shear_h=0.025, shadow=0.05))):
+            o = ipc.compare_cyclic(tb, 16.0, duration=30.0, plant=pl)
+            _row(f"closed-loop ff, {tag}", o)
+            variants[tag] = (pl, o["designs"])
+    classes = ("C",) if args.quick else ("C", "A")
+    _turbulent_rows("feedback only, tilt 5°", fb["designs"], plant, tb, classes)
+    _turbulent_rows("closed-loop ff, tilt 5°", out["designs"], plant, tb, classes)
+    for tag, (pl, ds) in variants.items():
+        none = {k: getattr(ipc, f"{k}_lqr")(pl, tb, 16.0, feedforward="none") for k in _METHODS}
+        _turbulent_rows(f"feedback only, {tag}", none, pl, tb, classes)
+        _turbulent_rows(f"closed-loop ff, {tag}", ds, pl, tb, classes)
 
 
 if __name__ == "__main__":

@@ -16,9 +16,9 @@ from windcontrol.cli import app
 from windcontrol.errors import ConfigError
 from windcontrol.studies import predictive_study as ps
 
-# the smallest sizes the settings accept (16 s EOG, 12 s cyclic), a 2 x 1 PID grid: the study test costs ~1 min
+# the smallest sizes the settings accept (16 s EOG, 12 s cyclic, one 40 s turbulent record), a 2 x 1 PID grid
 _SMALL = {"eog_duration": 16.0, "rapc_duration": 20.0, "pid_omega_n": (0.45, 0.6), "pid_zeta": (0.7,),
-          "pid_seeds": 1, "cyclic_duration": 12.0}
+          "pid_seeds": 1, "cyclic_duration": 12.0, "turbulent_duration": 40.0, "turbulent_seeds": 1}
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,7 @@ def test_findings_follow_from_the_numbers(study):
     res, out = study
     j = json.loads((out / "results.json").read_text())
     f = {r["claim"]: r["holds"] for r in j["findings"]}
-    assert len(f) == 12 and all(isinstance(v, bool) for v in f.values())
+    assert len(f) == 15 and all(isinstance(v, bool) for v in f.values())
     e = j["eog"]
     assert f["NMPC lowers the EOG tracking cost against the LQR"] == (e["cost_nmpc"]["total"] < e["cost_lqr"]["total"])
     ch = e["checks"]["nmpc"]
@@ -70,6 +70,23 @@ def test_findings_follow_from_the_numbers(study):
     assert f["Cyclic pitch: clear 1P reduction against collective, at more pitch duty"] == (
         a["1P p2p run [MN m]"] < 0.5 * col["1P p2p run [MN m]"]
         and a["pitch duty run [deg/s]"] > col["pitch duty run [deg/s]"])
+    turb = {(r["variant"], r["design"]): r for r in j["cyclic"]["turbulent"]}
+    assert len(turb) == 8 and j["cyclic"]["turbulent_seeds"] == [3]
+    fb = {k: turb[("feedback only", k)] for k in ("periodic", "sampled", "averaged", "collective")}
+    ff = {k: turb[("closed-loop feed-forward", k)] for k in ("periodic", "sampled", "averaged")}
+    for q, name in (("RMS M [MN m]", "RMS"), ("DEL10 M [MN m]", "DEL10"), ("cost [1/s]", "cost")):
+        assert fb["averaged"][f"{name} vs (a) [%]"] == pytest.approx(
+            100 * (fb["averaged"][q] / fb["periodic"][q] - 1), rel=1e-9, abs=1e-12)
+    key = [k for k in f if k.startswith("Cyclic pitch in turbulence: (a) and (b) alike")][0]
+    assert f[key] == all(fb["periodic"][q] < fb["sampled"][q] < fb["averaged"][q] < 1.02 * fb["periodic"][q]
+                         for q in ("RMS M [MN m]", "DEL10 M [MN m]", "cost [1/s]"))
+    key = [k for k in f if k.startswith("Cyclic pitch in turbulence, with the feed-forward")][0]
+    exc_b = ff["sampled"]["RMS M [MN m]"] / ff["periodic"]["RMS M [MN m]"] - 1
+    exc_c = ff["averaged"]["RMS M [MN m]"] / ff["periodic"]["RMS M [MN m]"] - 1
+    assert f[key] == (0.0 < exc_c < 0.02 and abs(exc_b) < 0.5 * exc_c)  # one record: "every record" is this one
+    assert f["Cyclic pitch in turbulence: clear load reduction against collective"] == (
+        fb["collective"]["RMS M [MN m]"] > 1.3 * fb["periodic"]["RMS M [MN m]"]
+        and fb["collective"]["DEL10 M [MN m]"] > 1.3 * fb["periodic"]["DEL10 M [MN m]"])
     (vs, vc), (es, ec) = j["cyclic"]["shear_true"], j["cyclic"]["shear_estimate"]
     assert f["The rotor as a sensor: vertical and horizontal shear from the blade loads"] == (
         abs(es / vs - 1) < 0.1 and abs(ec / vc - 1) < 0.1)
@@ -81,13 +98,13 @@ def test_findings_follow_from_the_numbers(study):
 def test_report_has_every_section_figure_and_table(study):
     res, out = study
     html = res.report_path.read_text()
-    for name in ("eog", "rapc", "cyclic", "tradeoff"):
+    for name in ("eog", "rapc", "cyclic", "tradeoff", "turbulent"):
         assert (out / f"{name}.png").stat().st_size > 1000 and f"fig-{name}" in html
-    for name in ("findings", "eog", "rapc", "cyclic"):
+    for name in ("findings", "eog", "rapc", "cyclic", "cyclic_turbulent"):
         assert (out / f"{name}.csv").exists()
     with open(out / "findings.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 12 and {r["holds"] for r in rows} <= {"yes", "NO"}
+    assert len(rows) == 15 and {r["holds"] for r in rows} <= {"yes", "NO"}
     assert "Findings: the source" in html and "Software versions" in html and "Settings and seeds" in html
 
 
@@ -96,6 +113,8 @@ def test_report_has_every_section_figure_and_table(study):
     ({"rapc_duration": float("nan")}, "settings.rapc_duration"), ({"seed": -1}, "settings.seed"),
     ({"pid_omega_n": ()}, "settings.pid_omega_n"), ({"pid_seeds": 0}, "settings.pid_seeds"),
     ({"cp_factor": 0.0}, "settings.cp_factor"), ({"pitch_rate_deg_s": True}, "settings.pitch_rate_deg_s"),
+    ({"turbulent_duration": 30.0}, "settings.turbulent_duration"), ({"turbulent_seeds": 0}, "settings.turbulent_seeds"),
+    ({"turbulent_seeds": True}, "settings.turbulent_seeds"),
 ])
 def test_settings_errors(kw, field):
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
@@ -116,4 +135,5 @@ def test_run_errors(tmp_path):
 def test_quick_settings_are_valid_and_smaller():
     q, full = ps.PredictiveSettings.quick(5), ps.PredictiveSettings(seed=5)
     assert q.seed == 5 and q.eog_duration < full.eog_duration and q.cyclic_duration < full.cyclic_duration
+    assert q.turbulent_duration < full.turbulent_duration and q.turbulent_seeds < full.turbulent_seeds
     assert len(q.pid_omega_n) * len(q.pid_zeta) < len(full.pid_omega_n) * len(full.pid_zeta)

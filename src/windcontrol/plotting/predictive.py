@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["fig_eog", "fig_rapc", "fig_cyclic", "fig_tradeoff"]
+__all__ = ["fig_eog", "fig_rapc", "fig_cyclic", "fig_tradeoff", "fig_turbulent"]
 
 _DEG = 180.0 / math.pi
 
@@ -105,4 +105,26 @@ def fig_tradeoff(tr: dict[str, Any]):
     ax.set_ylabel("1P root-moment p2p [MN m]")
     ax.legend(fontsize=8)
     ax.grid(True, alpha=0.3)
+    return fig
+
+
+def fig_turbulent(rows: list[dict[str, Any]]):
+    """Bars of (b) sampled and (c) averaged relative to (a) [%] on the RMS and DEL10 root moment and the design
+    criterion in turbulence, one panel per variant (``rows``: the study's turbulent table)."""
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    fig, axes = plt.subplots(1, len(variants), figsize=(4.5 * len(variants), 3.6), sharey=True, squeeze=False)
+    measures = ("RMS", "DEL10", "cost")
+    x = np.arange(len(measures))
+    for ax, var in zip(axes[0], variants, strict=True):
+        for off, (k, color) in zip((-0.18, 0.18), (("sampled", "tab:blue"), ("averaged", "tab:red")), strict=True):
+            r = next(r for r in rows if r["variant"] == var and r["design"] == k)
+            ax.bar(x + off, [r[f"{m} vs (a) [%]"] for m in measures], 0.34, color=color,
+                   label={"sampled": "(b) sampled", "averaged": "(c) averaged"}[k])
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xticks(x, ["RMS M", "DEL10 M", "criterion"])
+        ax.set_title(var, fontsize=10)
+        ax.grid(True, axis="y", alpha=0.3)
+    axes[0][0].set_ylabel("relative to (a) periodic [%]")
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
     return fig

@@ -42,6 +42,8 @@ class PredictiveSettings:
     rapc_wind : mean wind of the turbulent runs [m/s];  rapc_duration : [s];  cp_factor, ct_factor : the iced rotor
     pid_omega_n, pid_zeta : the PID tuning grid [rad/s], [-];  pid_seeds : number of tuning records [-]
     cyclic_wind : steady wind of the cyclic comparison [m/s];  cyclic_duration : [s]
+    turbulent_duration : length of each turbulent record of the cyclic designs (evaluated from 20 s on) [s]
+    turbulent_seeds : number of those records (Kaimal class C at ``cyclic_wind``, seeds ``seed`` … ) [-]
     """
 
     seed: int = 1
@@ -58,14 +60,19 @@ class PredictiveSettings:
     pid_seeds: int = 2
     cyclic_wind: float = 16.0
     cyclic_duration: float = 40.0
+    turbulent_duration: float = 200.0
+    turbulent_seeds: int = 4
 
     def __post_init__(self) -> None:
         require_positive(self, ("eog_wind", "eog_duration", "pitch_rate_deg_s", "rapc_wind", "rapc_duration",
-                                "cp_factor", "ct_factor", "cyclic_wind", "cyclic_duration"), "settings.")
+                                "cp_factor", "ct_factor", "cyclic_wind", "cyclic_duration", "turbulent_duration"),
+                         "settings.")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ConfigError(f"settings.seed: expected a non-negative integer, found {self.seed!r}")
-        if not isinstance(self.pid_seeds, int) or isinstance(self.pid_seeds, bool) or self.pid_seeds < 1:
-            raise ConfigError(f"settings.pid_seeds: expected an integer >= 1, found {self.pid_seeds!r}")
+        for name in ("pid_seeds", "turbulent_seeds"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ConfigError(f"settings.{name}: expected an integer >= 1, found {v!r}")
         for name in ("pid_omega_n", "pid_zeta"):
             v = getattr(self, name)
             if not (isinstance(v, tuple) and v and all(isinstance(a, int | float) and math.isfinite(a) and a > 0
@@ -76,6 +83,9 @@ class PredictiveSettings:
                               f"{self.eog_duration} s")
         if self.cyclic_duration < 12.0:  # metrics over the second half: at least ~1 revolution (5 s at 12 rpm)
             raise ConfigError(f"settings.cyclic_duration: expected at least 12 s, found {self.cyclic_duration} s")
+        if self.turbulent_duration < 40.0:  # evaluated from 20 s on
+            raise ConfigError(f"settings.turbulent_duration: expected at least 40 s (evaluated from 20 s on), found "
+                              f"{self.turbulent_duration} s")
         if self.rapc_duration < 10.0:
             raise ConfigError(f"settings.rapc_duration: expected at least 10 s, found {self.rapc_duration} s")
 
@@ -83,7 +93,8 @@ class PredictiveSettings:
     def quick(cls, seed: int = 1) -> PredictiveSettings:
         """Reduced size for tests: shorter runs, a 3 × 2 PID grid on one record."""
         return cls(seed=seed, eog_duration=20.0, rapc_duration=30.0, pid_omega_n=(0.45, 0.6, 0.75),
-                   pid_zeta=(0.5, 0.7), pid_seeds=1, cyclic_duration=20.0)
+                   pid_zeta=(0.5, 0.7), pid_seeds=1, cyclic_duration=20.0, turbulent_duration=100.0,
+                   turbulent_seeds=2)
 
 
 @dataclass
@@ -153,15 +164,34 @@ def _cyclic(turbine: Any, s: PredictiveSettings) -> tuple[dict[str, Any], dict[s
                      "1P p2p orbit [MN m]": o["p2p_1p"] / 1e6, "orbit cost [1/s]": o["cost"],
                      "1P p2p at equal duty vs (a) [%]": 100 * v.get("excess_1p_at_equal_duty", 0.0),
                      "feed-forward iterations": out["designs"][k].ff_iterations})
+    plant = ipc.ipc_plant(turbine)
+    seeds = tuple(s.seed + k for k in range(s.turbulent_seeds))
+    variants = {"feedback only": {k: getattr(ipc, f"{k}_lqr")(plant, turbine, s.cyclic_wind, feedforward="none")
+                                  for k in ("collective", "periodic", "sampled", "averaged")},
+                "closed-loop feed-forward": out["designs"]}
+    turb = []
+    for variant, designs in variants.items():
+        tm = ipc.turbulent_loads(designs, plant, turbine, duration=s.turbulent_duration, seeds=seeds)["metrics"]
+        a = tm["periodic"]
+        for k, v in tm.items():
+            row = {"variant": variant, "design": k, "RMS M [MN m]": float(v["rms_moment"].mean()) / 1e6,
+                   "DEL10 M [MN m]": float(v["del_moment"].mean()) / 1e6,
+                   "pitch duty [deg/s]": math.degrees(float(v["pitch_duty"].mean())),
+                   "cost [1/s]": float(v["cost"].mean())}
+            for q, name in (("rms_moment", "RMS"), ("del_moment", "DEL10"), ("cost", "cost")):
+                row[f"{name} vs (a) [%]"] = 100 * (float(v[q].mean()) / float(a[q].mean()) - 1)
+            row["records with RMS above (a)"] = int(np.sum(v["rms_moment"] > a["rms_moment"]))
+            turb.append(row)
     nums = {"rows": rows, "shear_true": list(out["shear_true"]), "shear_estimate": list(out["shear_estimate"]),
             "trade_off": [{"pitch_duty_deg_s": math.degrees(t["pitch_duty"]), "p2p_1p_MNm": t["p2p_1p"] / 1e6,
-                           "cost": t["cost"]} for t in out["trade_off"]]}
+                           "cost": t["cost"]} for t in out["trade_off"]],
+            "turbulent": turb, "turbulent_seeds": list(seeds)}
     return nums, {"results": out["results"], "metrics": m, "trade_off": out["trade_off"],
-                  "duration": s.cyclic_duration}
+                  "duration": s.cyclic_duration, "turbulent": turb}
 
 
-def _row(rows: list[dict[str, Any]], design: str) -> dict[str, Any]:
-    return next(r for r in rows if r["design"] == design)
+def _row(rows: list[dict[str, Any]], design: str, variant: str | None = None) -> dict[str, Any]:
+    return next(r for r in rows if r["design"] == design and (variant is None or r["variant"] == variant))
 
 
 def findings(res: PredictiveResult) -> list[dict[str, Any]]:
@@ -171,6 +201,10 @@ def findings(res: PredictiveResult) -> list[dict[str, Any]]:
     ch = e["checks"]["nmpc"]
     a, b, c, col = (_row(cy["rows"], k) for k in ("periodic", "sampled", "averaged", "collective"))
     (vs, vc), (es, ec) = cy["shear_true"], cy["shear_estimate"]
+    tf = {k: _row(cy["turbulent"], k, "feedback only") for k in ("periodic", "sampled", "averaged", "collective")}
+    tc = {k: _row(cy["turbulent"], k, "closed-loop feed-forward") for k in ("periodic", "sampled", "averaged")}
+    n_rec = len(cy["turbulent_seeds"])
+    a_rms = tf["periodic"]["RMS M [MN m]"]
     rows = [
         ("NMPC respects input and rate bounds in every step",
          f"largest bound excess {ch['bound_violation']:.2g}, rate excess {ch['rate_violation']:.2g}; "
@@ -213,6 +247,26 @@ def findings(res: PredictiveResult) -> list[dict[str, Any]]:
          f"{a['pitch duty run [deg/s]']:.3g} vs {col['pitch duty run [deg/s]']:.3g} deg/s",
          "below 0.5×, duty above 1×", a["1P p2p run [MN m]"] < 0.5 * col["1P p2p run [MN m]"]
          and a["pitch duty run [deg/s]"] > col["pitch duty run [deg/s]"]),
+        ("Cyclic pitch in turbulence: (a) and (b) alike, (c) slightly worse — the source's feedback-only designs, "
+         "every load measure",
+         "vs (a): RMS root moment (b) " + f"{tf['sampled']['RMS vs (a) [%]']:+.3f} %, (c) "
+         f"{tf['averaged']['RMS vs (a) [%]']:+.3f} %; DEL10 (b) {tf['sampled']['DEL10 vs (a) [%]']:+.3f} %, (c) "
+         f"{tf['averaged']['DEL10 vs (a) [%]']:+.3f} %; criterion (b) {tf['sampled']['cost vs (a) [%]']:+.3f} %, (c) "
+         f"{tf['averaged']['cost vs (a) [%]']:+.3f} % (mean of {n_rec} records)",
+         "(a) < (b) < (c) < 1.02 × (a) for RMS, DEL10 and criterion",
+         all(0.0 < tf["sampled"][f"{q} vs (a) [%]"] < tf["averaged"][f"{q} vs (a) [%]"] < 2.0
+             for q in ("RMS", "DEL10", "cost"))),
+        ("Cyclic pitch in turbulence, with the feed-forward: (c) slightly worse on the RMS root moment, (b) alike",
+         f"RMS vs (a): (b) {tc['sampled']['RMS vs (a) [%]']:+.3f} %, (c) {tc['averaged']['RMS vs (a) [%]']:+.3f} % "
+         f"((c) above (a) on {tc['averaged']['records with RMS above (a)']}/{n_rec} records); DEL10 (c) "
+         f"{tc['averaged']['DEL10 vs (a) [%]']:+.3f} %", "(c) above (a) on every record, by < 2 %; |(b)| < ½ (c)",
+         tc["averaged"]["records with RMS above (a)"] == n_rec and 0.0 < tc["averaged"]["RMS vs (a) [%]"] < 2.0
+         and abs(tc["sampled"]["RMS vs (a) [%]"]) < 0.5 * tc["averaged"]["RMS vs (a) [%]"]),
+        ("Cyclic pitch in turbulence: clear load reduction against collective",
+         f"collective over (a), feedback only: RMS ×{tf['collective']['RMS M [MN m]'] / a_rms:.2f}, DEL10 "
+         f"×{tf['collective']['DEL10 M [MN m]'] / tf['periodic']['DEL10 M [MN m]']:.2f}", "both above 1.3×",
+         tf["collective"]["RMS M [MN m]"] > 1.3 * tf["periodic"]["RMS M [MN m]"]
+         and tf["collective"]["DEL10 M [MN m]"] > 1.3 * tf["periodic"]["DEL10 M [MN m]"]),
         ("The rotor as a sensor: vertical and horizontal shear from the blade loads",
          f"V_s {es:.3f} (true {vs:.3f}), V_c {ec:.3f} (true {vc:.3f}) m/s", "both within 10 %",
          abs(es / vs - 1) < 0.1 and abs(ec / vc - 1) < 0.1),
@@ -315,5 +369,15 @@ def _write_report(res: PredictiveResult, turbine: Any, out: Path) -> Path:
                "revolutions: collective, (a) periodic and (c) averaged.")
     rep.figure(P.fig_tradeoff(res.traces["cyclic"]), "tradeoff", "1P p2p against pitch duty on the orbit: (a)'s "
                "trade-off traced by the pitch weight, and (b), (c) at the design weights.")
+    rep.heading("Cyclic pitch in turbulent sheared wind")
+    rep.text(f"The same designs, and the source's feedback-only ones, on {s.turbulent_seeds} seeded Kaimal class C "
+             f"records of {s.turbulent_duration:g} s at {s.cyclic_wind:g} m/s (uniform over the rotor, the shear, "
+             "shadow and tilt on top; common records for all designs; evaluated from 20 s on). Here the feedback "
+             "gains matter: the LQR gains are optimal against broadband disturbances, not against the steady 1P. "
+             "The differences between the cyclic designs are a few tenths of a per cent; they are consistent over "
+             "records only for long ones (about 200 s).")
+    rep.table(res.cyclic["turbulent"], "Cyclic pitch in turbulence (means over the records)", "cyclic_turbulent.csv")
+    rep.figure(P.fig_turbulent(res.cyclic["turbulent"]), "turbulent", "Turbulent sheared wind: (b) and (c) "
+               "relative to (a) on the RMS and DEL (m = 10) of the root moment and on the design criterion.")
     rep.settings({k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()})
     return rep.write()

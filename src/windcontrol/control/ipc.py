@@ -72,7 +72,11 @@ design model both tilted): A(ψ) varies by ~5 % of its largest entry (~3 % witho
 ~1 % apart in 1P p2p; (c), more aggressive at equal weights, has ~4.5 % lower 1P p2p at 0.5 % more duty, and at
 *equal duty* (on (a)'s traced load/duty trade-off) +0.5 % (sign not robust: +0.3 % without tilt, −0.3 % at half
 the shear). The source found (c) slightly worse; here all three are within ~1 % by every measure, because the
-model's periodic content is small. At the 16 m/s trim pitch (~11.6°) the table's c_T falls with λ, so the
+model's periodic content is small. In turbulent sheared wind (:func:`turbulent_loads`, Kaimal records uniform
+over the rotor), where the feedback gains matter, the source's feedback-only designs order (a) < (b) < (c) on the
+RMS and the DEL of the root moments and on the criterion (a few tenths of a per cent, at equal duty for (c)); with
+the feed-forward, (c)'s RMS root moment is above (a)'s and (b)'s within a fraction of it, but (c)'s DEL (m = 10)
+is lower (it attenuates the deterministic 1P a little more). Consistent over records only for long ones (200 s). At the 16 m/s trim pitch (~11.6°) the table's c_T falls with λ, so the
 tilted rotor's advancing blade (ψ_i = π/2) carries *less* thrust: the tilt's 1P partly offsets that of the
 horizontal shear κ > 0 (collective 1P p2p 4.18 MN m with tilt, 4.29 without).
 :func:`estimate_shear` reconstructs V_s, V_c of V(t, ψ) = V_0 + V_s sin ψ + V_c cos ψ from the blade-root moments;

@@ -332,19 +332,19 @@ def test_turbulent_loads_periodic_and_sampled_alike_averaged_slightly_worse(cycl
 
 def test_turbulent_loads_feedback_only_order_periodic_sampled_averaged(feedback_only, nrel5mw):
     """The source's designs (full-state-feedback LQR, no feed-forward) in the same turbulent sheared wind: the LQR
-    gains are optimal against a broadband disturbance, and there every load measure orders (a) < (b) < (c) — RMS
-    root moment (seen +0.108 % / +0.151 % over (a)), m = 10 DEL (+0.06 % / +0.27 %) and the design criterion
-    (+0.20 % / +0.37 %), means over the 4 records — with (c)'s pitch duty equal to (a)'s (seen +0.002 %; asserted
-    within 0.5 %), so (c) is not cheaper in pitch activity for it. The same order holds in all 6 plants × classes of
-    BENCHMARKS.md."""
+    gains are optimal against a broadband disturbance, and there the quadratic measures order (a) < (b) < (c) —
+    RMS root moment (seen +0.108 % / +0.151 % over (a)) and the design criterion (+0.20 % / +0.37 %), means over
+    the 4 records — with (c)'s pitch duty equal to (a)'s (seen +0.002 %; asserted within 0.5 %), so (c) is not
+    cheaper in pitch activity for it. The same order holds in all 6 plants × classes of BENCHMARKS.md and on the
+    study's records 1–4. The m = 10 DEL is not asserted: on these records it orders the same way (+0.06 % /
+    +0.27 %), but on records 1–4 (c)'s is 0.16 % below (a)'s — a statistic of the few largest cycles."""
     plant, d = feedback_only
     m = ipc.turbulent_loads(d, plant, nrel5mw)["metrics"]
-    for q in ("rms_moment", "del_moment", "cost"):
+    for q in ("rms_moment", "cost"):
         a, b, c = (m[k][q].mean() for k in ("periodic", "sampled", "averaged"))
         assert a < b < c < 1.02 * a, q
     assert abs(m["averaged"]["pitch_duty"].mean() / m["periodic"]["pitch_duty"].mean() - 1) < 5e-3
     assert m["collective"]["rms_moment"].mean() > 1.5 * m["periodic"]["rms_moment"].mean()
-
 
 def test_turbulent_loads_errors(cyclic, nrel5mw):
     plant = ipc.ipc_plant(nrel5mw)

@@ -79,7 +79,7 @@ def test_findings_follow_from_the_numbers(study):
             100 * (fb["averaged"][q] / fb["periodic"][q] - 1), rel=1e-9, abs=1e-12)
     key = [k for k in f if k.startswith("Cyclic pitch in turbulence: (a) and (b) alike")][0]
     assert f[key] == all(fb["periodic"][q] < fb["sampled"][q] < fb["averaged"][q] < 1.02 * fb["periodic"][q]
-                         for q in ("RMS M [MN m]", "DEL10 M [MN m]", "cost [1/s]"))
+                         for q in ("RMS M [MN m]", "cost [1/s]"))
     key = [k for k in f if k.startswith("Cyclic pitch in turbulence, with the feed-forward")][0]
     exc_b = ff["sampled"]["RMS M [MN m]"] / ff["periodic"]["RMS M [MN m]"] - 1
     exc_c = ff["averaged"]["RMS M [MN m]"] / ff["periodic"]["RMS M [MN m]"] - 1

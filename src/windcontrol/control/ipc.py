@@ -74,11 +74,12 @@ design model both tilted): A(ψ) varies by ~5 % of its largest entry (~3 % witho
 the shear). The source found (c) slightly worse; here all three are within ~1 % by every measure, because the
 model's periodic content is small. In turbulent sheared wind (:func:`turbulent_loads`, Kaimal records uniform
 over the rotor), where the feedback gains matter, the source's feedback-only designs order (a) < (b) < (c) on the
-RMS and the DEL of the root moments and on the criterion (a few tenths of a per cent, at equal duty for (c)); with
-the feed-forward, (c)'s RMS root moment is above (a)'s and (b)'s within a fraction of it, but (c)'s DEL (m = 10)
-is lower (it attenuates the deterministic 1P a little more). Consistent over records only for long ones (200 s). At the 16 m/s trim pitch (~11.6°) the table's c_T falls with λ, so the
-tilted rotor's advancing blade (ψ_i = π/2) carries *less* thrust: the tilt's 1P partly offsets that of the
-horizontal shear κ > 0 (collective 1P p2p 4.18 MN m with tilt, 4.29 without).
+RMS root moment and on the criterion (a few tenths of a per cent, at equal duty for (c); the m = 10 DEL mostly
+too, but not on every set of records); with the feed-forward, (c)'s RMS root moment is above (a)'s and (b)'s
+within a fraction of it, but (c)'s DEL (m = 10) is lower (it attenuates the deterministic 1P a little more).
+Consistent over records only for long ones (200 s). At the 16 m/s trim pitch (~11.6°) the table's c_T falls
+with λ, so the tilted rotor's advancing blade (ψ_i = π/2) carries *less* thrust: the tilt's 1P partly offsets
+that of the horizontal shear κ > 0 (collective 1P p2p 4.18 MN m with tilt, 4.29 without).
 :func:`estimate_shear` reconstructs V_s, V_c of V(t, ψ) = V_0 + V_s sin ψ + V_c cos ψ from the blade-root moments;
 :func:`fit_shear` turns them into a design model (α, κ) for the cyclic law.
 """

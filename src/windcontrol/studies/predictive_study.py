@@ -248,14 +248,14 @@ def findings(res: PredictiveResult) -> list[dict[str, Any]]:
          "below 0.5×, duty above 1×", a["1P p2p run [MN m]"] < 0.5 * col["1P p2p run [MN m]"]
          and a["pitch duty run [deg/s]"] > col["pitch duty run [deg/s]"]),
         ("Cyclic pitch in turbulence: (a) and (b) alike, (c) slightly worse — the source's feedback-only designs, "
-         "every load measure",
+         "RMS root moment and criterion",
          "vs (a): RMS root moment (b) " + f"{tf['sampled']['RMS vs (a) [%]']:+.3f} %, (c) "
-         f"{tf['averaged']['RMS vs (a) [%]']:+.3f} %; DEL10 (b) {tf['sampled']['DEL10 vs (a) [%]']:+.3f} %, (c) "
-         f"{tf['averaged']['DEL10 vs (a) [%]']:+.3f} %; criterion (b) {tf['sampled']['cost vs (a) [%]']:+.3f} %, (c) "
-         f"{tf['averaged']['cost vs (a) [%]']:+.3f} % (mean of {n_rec} records)",
-         "(a) < (b) < (c) < 1.02 × (a) for RMS, DEL10 and criterion",
+         f"{tf['averaged']['RMS vs (a) [%]']:+.3f} %; criterion (b) {tf['sampled']['cost vs (a) [%]']:+.3f} %, (c) "
+         f"{tf['averaged']['cost vs (a) [%]']:+.3f} % (mean of {n_rec} records); not judged: DEL10 (b) "
+         f"{tf['sampled']['DEL10 vs (a) [%]']:+.3f} %, (c) {tf['averaged']['DEL10 vs (a) [%]']:+.3f} %",
+         "(a) < (b) < (c) < 1.02 × (a) for the RMS and the criterion",
          all(0.0 < tf["sampled"][f"{q} vs (a) [%]"] < tf["averaged"][f"{q} vs (a) [%]"] < 2.0
-             for q in ("RMS", "DEL10", "cost"))),
+             for q in ("RMS", "cost"))),
         ("Cyclic pitch in turbulence, with the feed-forward: (c) slightly worse on the RMS root moment, (b) alike",
          f"RMS vs (a): (b) {tc['sampled']['RMS vs (a) [%]']:+.3f} %, (c) {tc['averaged']['RMS vs (a) [%]']:+.3f} % "
          f"((c) above (a) on {tc['averaged']['records with RMS above (a)']}/{n_rec} records); DEL10 (c) "

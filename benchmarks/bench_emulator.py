@@ -1,4 +1,6 @@
-"""Emulator benchmark: loop period error at 100 Hz and 1 kHz against the virtual rig, serial round trips, CPU.
+"""Emulator benchmark: loop period error at 100 Hz and 1 kHz against the virtual rig, serial round trips, CPU, and
+the start-up of the e-stop CLI (``windcontrol estop --help`` and an e-stop to an unreachable dashboard, which
+exits 2 after its start-up and one refused connection).
 
 Run: .venv/bin/python benchmarks/bench_emulator.py   (prints a markdown table)
 """
@@ -6,6 +8,10 @@ Run: .venv/bin/python benchmarks/bench_emulator.py   (prints a markdown table)
 from __future__ import annotations
 
 import resource
+import shutil
+import socket
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -26,6 +32,24 @@ def _cpu() -> float:
 def _proc_cpu(pid: int) -> float:
     f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(f[11]) + int(f[12])) / 100.0
+
+
+def _cli_startup(runs: int = 5) -> dict[str, list[float]]:
+    exe = shutil.which("windcontrol", path=str(Path(sys.executable).parent)) or "windcontrol"
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    cases = {"estop --help": [exe, "estop", "--help"],
+             "estop, unreachable dashboard": [exe, "estop", "--http", f"127.0.0.1:{port}"]}
+    out = {}
+    for name, cmd in cases.items():
+        walls = []
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, capture_output=True, check=False)
+            walls.append(time.perf_counter() - t0)
+        out[name] = walls
+    return out
 
 
 def main() -> None:
@@ -66,6 +90,9 @@ def main() -> None:
     rt = np.array(rt) * 1e3
     print(f"\nMentor 03.03 read round trip over a pty (1000 reads): p50 {np.percentile(rt, 50):.3f} ms, "
           f"p99 {np.percentile(rt, 99):.3f} ms, max {rt.max():.3f} ms")
+    print("\n| CLI start-up (5 runs) | wall min / median [s] |\n|---|---|")
+    for name, walls in _cli_startup().items():
+        print(f"| `windcontrol {name}` | {min(walls):.3f} / {float(np.median(walls)):.3f} |")
 
 
 if __name__ == "__main__":

@@ -1,35 +1,24 @@
-"""Real-time turbine emulator (hardware in the loop, SPEC §6): devices, virtual rig, loop, safety, dashboard."""
+"""Real-time turbine emulator (hardware in the loop, SPEC §6): devices, virtual rig, loop, safety, dashboard.
 
-from windcontrol.emulator.compensation import (
-    CompensationPI,
-    FilteredDerivative,
-    StictionKick,
-    TorqueLimiter,
-    generator_torque_measured,
-    pmsg_torque,
-)
-from windcontrol.emulator.devices import (
-    Drive,
-    GwInstekGDS820C,
-    MentorDrive,
-    Meter,
-    TektronixTPS2024,
-    TorqueCalibration,
-    parse_scpi_number,
-)
-from windcontrol.emulator.loop import (
-    CqCurve,
-    Emulator,
-    EmulatorConfig,
-    LoopProcessSpec,
-    LoopStats,
-    build_emulator,
-    run_emulator_process,
-    start_emulator_process,
-)
-from windcontrol.emulator.reference import steady_state
-from windcontrol.emulator.rig import LOAD_BANK, RigControl, RigParams, VirtualRig, serve_virtual_rig
-from windcontrol.emulator.safety import SafetyLimits, SafetyMonitor, TripRecord
+Names are imported lazily (PEP 562), so that a tool that needs one part (the e-stop CLI needs only the session
+helpers) does not load the loop, the dashboard or JAX.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_WHERE = {
+    "CompensationPI": "compensation", "FilteredDerivative": "compensation", "StictionKick": "compensation",
+    "TorqueLimiter": "compensation", "generator_torque_measured": "compensation", "pmsg_torque": "compensation",
+    "Drive": "devices", "GwInstekGDS820C": "devices", "MentorDrive": "devices", "Meter": "devices",
+    "TektronixTPS2024": "devices", "TorqueCalibration": "devices", "parse_scpi_number": "devices", "CqCurve": "loop",
+    "Emulator": "loop", "EmulatorConfig": "loop", "LoopProcessSpec": "loop", "LoopStats": "loop",
+    "build_emulator": "loop", "run_emulator_process": "loop", "start_emulator_process": "loop",
+    "steady_state": "reference", "LOAD_BANK": "rig", "RigControl": "rig", "RigParams": "rig", "VirtualRig": "rig",
+    "serve_virtual_rig": "rig", "SafetyLimits": "safety", "SafetyMonitor": "safety", "TripRecord": "safety",
+}
 
 __all__ = ["Drive", "Meter", "MentorDrive", "TorqueCalibration", "TektronixTPS2024", "GwInstekGDS820C",
            "parse_scpi_number", "RigParams", "VirtualRig", "RigControl", "serve_virtual_rig", "LOAD_BANK",
@@ -37,3 +26,9 @@ __all__ = ["Drive", "Meter", "MentorDrive", "TorqueCalibration", "TektronixTPS20
            "run_emulator_process", "start_emulator_process", "SafetyLimits", "SafetyMonitor", "TripRecord",
            "CompensationPI", "FilteredDerivative", "StictionKick", "TorqueLimiter", "generator_torque_measured",
            "pmsg_torque", "steady_state"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"windcontrol.emulator.{_WHERE[name]}"), name)
+    raise AttributeError(f"module 'windcontrol.emulator' has no attribute {name!r}")

@@ -1080,11 +1080,14 @@ def orbit_metrics(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dic
         p2p.append(float(m[:, i].max() - m[:, i].min()))
         duty.append(float(np.sum(wt * np.abs(U[:, i] - X[:, 1 + i])) / p.pitch_tau))
     Q, R = _weights(plant, weights)
-    y, v = X - design.x_trim[None], U - design.u_trim[None]
-    cost = float(np.sum(wt * (np.einsum("ki,ij,kj->k", y, Q, y) + np.einsum("ki,ij,kj->k", v, R, v))))
+    cost = float(np.sum(wt * _stage_cost(X - design.x_trim[None], U - design.u_trim[None], Q, R)))
     return {"p2p_1p": float(np.mean(amp)), "p2p": float(np.mean(p2p)), "pitch_duty": float(np.mean(duty)),
             "cost": cost}
 
+
+def _stage_cost(y: np.ndarray, v: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """yᵀQy + vᵀRv per sample of state deviations ``y`` (..., 10) and input deviations ``v`` (..., 3)."""
+    return np.einsum("...i,ij,...j->...", y, Q, y) + np.einsum("...i,ij,...j->...", v, R, v)
 
 
 def turbulent_loads(designs: dict[str, IPCDesign], plant: Plant, turbine: Any, *, duration: float = 200.0,
@@ -1097,7 +1100,8 @@ def turbulent_loads(designs: dict[str, IPCDesign], plant: Plant, turbine: Any, *
     The hub wind of :func:`windcontrol.models.wind.kaimal_batch` (mean: the designs' wind; IEC class
     ``turbulence_class``) is uniform over the rotor: the blades see the shear's 1P plus the record, not the 1P of
     rotationally sampled turbulence, so the figures are for the feedback's turbulence response and the deterministic
-    1P together. Controller as in :func:`compare_cyclic` (10 ms, pitch rate limited to ``rate_max``).
+    1P together. Controller as in :func:`compare_cyclic` (10 ms, pitch rate limited to ``rate_max``); every
+    run starts from the first design's trim (ψ = 0).
 
     Returns
     -------
@@ -1138,9 +1142,8 @@ def turbulent_loads(designs: dict[str, IPCDesign], plant: Plant, turbine: Any, *
     ctrls = [PeriodicGainController.from_design(designs[k], plant, dt, rate_max) for k in names]
     wind = kaimal_batch(mean, duration, dt, seeds, hub_height=turbine.hub_height, turbulence_class=turbulence_class)
     x0, u0 = ctrls[0].initial_plant_state(plant, mean)
-    log = ["omega_r", *[f"{s}_{i}" for s in ("pitch", "root_moment", "pitch_cmd") for i in (1, 2, 3)]]
+    log = [*_STATES[1:], *_INPUTS, "root_moment_1", "root_moment_2", "root_moment_3"]
     Q, R = _weights(plant, weights)
-    kq = plant.params.r_c * plant.params.flap_stiffness
     res = simulate_batch(plant, ctrls[0], wind, duration=duration, dt_plant=dt, controller_params=[c.params for c in
                          ctrls], common_random_numbers=True, x0=x0, u0=u0, log=log)
     sel = np.asarray(res.time) >= t_from
@@ -1150,21 +1153,18 @@ def turbulent_loads(designs: dict[str, IPCDesign], plant: Plant, turbine: Any, *
     for p, k in enumerate(names):
         rows = slice(p * n_s, (p + 1) * n_s)
         m = np.stack([np.asarray(res[f"root_moment_{i}"])[rows][:, sel] for i in (1, 2, 3)])  # (3, S, n)
-        b = np.stack([np.asarray(res[f"pitch_{i}"])[rows][:, sel] for i in (1, 2, 3)])
-        u = np.stack([np.asarray(res[f"pitch_cmd_{i}"])[rows][:, sel] for i in (1, 2, 3)])
-        w_om = np.asarray(res["omega_r"])[rows][:, sel]
-        xt, ut = designs[k].x_trim, designs[k].u_trim
-        cost = Q[0, 0] * (w_om - xt[0]) ** 2
-        for i in range(3):
-            cost = cost + Q[4 + i, 4 + i] * (m[i] / kq - xt[4 + i]) ** 2 + Q[1 + i, 1 + i] * (b[i] - xt[1 + i]) ** 2
-            cost = cost + R[i, i] * (u[i] - ut[i]) ** 2
+        X = np.stack([np.asarray(res[n])[rows][:, sel] for n in _STATES[1:]], axis=-1)  # (S, n, 10)
+        U = np.stack([np.asarray(res[n])[rows][:, sel] for n in _INPUTS], axis=-1)  # (S, n, 3)
+        b = np.moveaxis(X[..., 1:4], -1, 0)  # (3, S, n)
+        cost = _stage_cost(X - designs[k].x_trim, U - designs[k].u_trim, Q, R)
         dels = np.array([[damage_equivalent_load(m[i, j], wohler, duration=window) for j in range(n_s)]
                          for i in range(3)])
         metrics[k] = {"rms_moment": m.std(axis=2).mean(axis=0), "del_moment": dels.mean(axis=0),
                       "pitch_duty": (np.abs(np.diff(b, axis=2)).mean(axis=2) / dt).mean(axis=0),
                       "pitch_rms": b.std(axis=2).mean(axis=0),
-                      "speed_rms": w_om.std(axis=1), "cost": cost.mean(axis=1)}
+                      "speed_rms": X[..., 0].std(axis=1), "cost": cost.mean(axis=1)}
     return {"metrics": metrics, "seeds": seeds, "wind": wind, "results": res}
+
 
 _DUTY_SCALES = (0.94, 1.0, 1.06)  # pitch-weight scales of the (a) designs that trace its load/duty trade-off
 

@@ -13,6 +13,7 @@ import scipy.signal
 from windcontrol.emulator.tuning import (
     RULES,
     TuningSettings,
+    above_noise_floor,
     detect_oscillation,
     pi_from_ultimate,
     tune_compensation,
@@ -114,9 +115,29 @@ def test_rules_by_hand():
         pi_from_ultimate(-1.0, 0.07)
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_noise_floor_separates_a_limit_cycle_from_a_weak_periodic_error(seed):
+    """Periodicity alone passes a weak tone in noise (0.4 N m at 68 ms in σ = 0.2 N m white noise: periodicity
+    ≈ 0.6 ≥ 0.4, the detector says it oscillates), though its RMS is < 2× the noise floor's; the ramp's floor test
+    (RMS ≥ 3 × the first trial's) rejects it and keeps a limit cycle of 1.2 N m (RMS ≈ 4.5× the floor). Seeded
+    noise; the numbers in brackets were seen on seeds 0–4."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(N) * DT
+    opts = {"threshold": 0.4, "cycles": 2, "min_growth": 0.6, "max_period": 0.25}
+    floor = detect_oscillation(rng.normal(0.0, 0.2, N), DT, **opts)
+    weak = detect_oscillation(rng.normal(0.0, 0.2, N) + 0.4 * np.sin(2 * np.pi * t / 0.068), DT, **opts)
+    strong = detect_oscillation(rng.normal(0.0, 0.2, N) + 1.2 * np.sin(2 * np.pi * t / 0.068), DT, **opts)
+    assert not floor.oscillating and weak.oscillating and strong.oscillating
+    assert not above_noise_floor(weak, floor, 3.0) and above_noise_floor(strong, floor, 3.0)
+    assert above_noise_floor(weak, floor, 1.0)  # the factor is what rejects it
+    assert not above_noise_floor(floor, weak, 1.0)  # and a non-oscillating trial never stands
+
 def test_settings_validated_and_ramp_is_geometric():
     s = TuningSettings(kp_start=2.0, kp_factor=1.6, kp_max=30.0)
     assert s.kp_ramp == pytest.approx([2.0 * 1.6**i for i in range(6)])  # 2 … 20.97 ≤ 30 < 33.6
+    for bad in (0.5, float("nan"), True):
+        with pytest.raises(ConfigError, match="noise_factor: expected a finite ratio ≥ 1"):
+            TuningSettings(noise_factor=bad)
     with pytest.raises(ConfigError, match="kp_factor: expected 1.05–4, found 1.0"):
         TuningSettings(kp_factor=1.0)
     with pytest.raises(ConfigError, match="rule: expected one of"):

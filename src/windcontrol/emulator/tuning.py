@@ -19,7 +19,12 @@ Procedure (:func:`tune_compensation`):
    amplitude does not decay (RMS of the second half of the window ≥ ``min_growth`` × the first half). On the
    rig the error near Ku is a limit cycle bounded by the PI and slew limits, in bursts at first; the detector
    fires once it is steady; an oscillation that builds up during a trial is caught on the second half of its
-   window.
+   window. Periodicity alone does not separate a limit cycle from coloured noise: the lightly damped loop's
+   error near the onset is narrow-band (period ≈ 40–60 ms on the virtual rig) at a small amplitude, and its
+   periodicity scatters around the threshold from trial to trial. So from the second trial on an oscillation
+   must also stand above the noise floor: its RMS at least ``noise_factor`` (3) × that of the ramp's first trial
+   (a limit cycle is bounded by the PI and slew limits, ≈ 6× the floor on the virtual rig; coloured noise
+   below the onset is 1–2.5×).
 3. **Back-off** — the ramp brackets the ultimate gain between the last stable and the first oscillating trial;
    Ku is the bracket's geometric middle (the first oscillating gain if it is the first trial) and Tu the period
    of the oscillating trial. The PI gains follow from a rule: Ziegler–Nichols PI (Kp = 0.45 Ku, Ti = Tu/1.2,
@@ -37,7 +42,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -45,7 +50,7 @@ import numpy as np
 from windcontrol.errors import ConfigError, require_positive
 
 __all__ = ["OscillationMetrics", "detect_oscillation", "TuningSettings", "Trial", "TuningResult", "RULES",
-           "pi_from_ultimate", "tune_compensation", "torque_error"]
+           "pi_from_ultimate", "tune_compensation", "torque_error", "above_noise_floor"]
 
 log = logging.getLogger(__name__)
 
@@ -169,6 +174,12 @@ def detect_oscillation(x: Sequence[float] | np.ndarray, dt: float, *, threshold:
     return OscillationMetrics(rms, float(lag * dt), float(periodicity), growth, crossings, bool(osc))
 
 
+def above_noise_floor(metrics: OscillationMetrics, floor: OscillationMetrics, factor: float) -> bool:
+    """Whether ``metrics``' oscillation verdict stands: it oscillates and its RMS is at least ``factor`` × that of
+    ``floor`` (a trial at low gain, whose error is the noise of the loop; see the module docstring, step 2)."""
+    return bool(metrics.oscillating and metrics.rms >= factor * floor.rms)
+
+
 def pi_from_ultimate(ku: float, tu: float, rule: str = "tyreus-luyben") -> tuple[float, float]:
     """(Kp [-], Ki [1/s]) from the ultimate gain ``ku`` [-] and period ``tu`` [s] by one of :data:`RULES`."""
     if rule not in RULES:
@@ -194,6 +205,8 @@ class TuningSettings:
     inertia_emulation : the loop's inertia emulation during the experiment (it changes the loop gain: the PI then
         acts on J_t dω/dt instead of J_rig dω/dt)
     period : loop period [s];  threshold, cycles, min_growth, max_period : of :func:`detect_oscillation`
+    noise_factor : smallest ratio of an oscillating trial's error RMS to the first trial's (the noise floor) [-]
+        (≥ 1; see the module docstring, step 2)
     verify_time : length of the verification run with the tuned gains [s] (0: none)
     pi_limit : output bound of the PI during the experiment [N m] (bounds the oscillation's torque)
     io_timeout : reply deadline of one device exchange [s] (None: the loop's default, 0.4 period ≤ 20 ms; a longer
@@ -215,6 +228,7 @@ class TuningSettings:
     cycles: int = 2
     min_growth: float = 0.6
     max_period: float = 0.25
+    noise_factor: float = 3.0
     verify_time: float = 2.0
     pi_limit: float = 5.0
     io_timeout: float | None = None
@@ -234,6 +248,10 @@ class TuningSettings:
             raise ConfigError(f"verify_time: expected 0–60 s, found {self.verify_time!r}")
         if self.rule not in RULES:
             raise ConfigError(f"rule: expected one of {sorted(RULES)}, found {self.rule!r}")
+        if isinstance(self.noise_factor, bool) or not (isinstance(self.noise_factor, int | float)
+                                                         and math.isfinite(self.noise_factor)
+                                                         and self.noise_factor >= 1.0):
+            raise ConfigError(f"noise_factor: expected a finite ratio ≥ 1, found {self.noise_factor!r}")
         if not 0 < self.threshold < 1:
             raise ConfigError(f"threshold: expected 0–1, found {self.threshold!r}")
         if not (math.isfinite(self.max_period) and 2 * self.period <= self.max_period <= self.trial_time / 4):
@@ -408,10 +426,14 @@ def tune_compensation(turbine: str, ports: dict[str, str], settings: TuningSetti
     trials: list[Trial] = []
     for kp in s.kp_ramp:
         tr = _trial_with_retry(turbine, ports, rig_control, s, omega0, kp, 0.0, s.trial_time)
+        noise = bool(trials) and not above_noise_floor(tr.metrics, trials[0].metrics, s.noise_factor)
+        if noise:
+            tr = replace(tr, metrics=replace(tr.metrics, oscillating=False))
         trials.append(tr)
         m = tr.metrics
         text = (f"Kp = {kp:.3g}: periodicity {m.periodicity:.2f}, period {m.period * 1e3:.1f} ms, growth "
-                f"{m.growth:.2f}, error std {tr.error_std:.3f} N m → {'oscillates' if m.oscillating else 'stable'}")
+                f"{m.growth:.2f}, error std {tr.error_std:.3f} N m → {'oscillates' if m.oscillating else 'stable'}"
+                + (f" (RMS {m.rms:.3f} below {s.noise_factor:g} × the first trial's: noise)" if noise else ""))
         log.info("tuning: %s", text)
         done(text)
         if m.oscillating:

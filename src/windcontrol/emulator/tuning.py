@@ -23,8 +23,8 @@ Procedure (:func:`tune_compensation`):
    error near the onset is narrow-band (period ≈ 40–60 ms on the virtual rig) at a small amplitude, and its
    periodicity scatters around the threshold from trial to trial. So from the second trial on an oscillation
    must also stand above the noise floor: its RMS at least ``noise_factor`` (3) × that of the ramp's first trial
-   (a limit cycle is bounded by the PI and slew limits, ≈ 6× the floor on the virtual rig; coloured noise
-   below the onset is 1–2.5×).
+   (a limit cycle is bounded by the PI and slew limits, 5–9× the floor on the virtual rig; coloured noise
+   below the onset is 1–3×).
 3. **Back-off** — the ramp brackets the ultimate gain between the last stable and the first oscillating trial;
    Ku is the bracket's geometric middle (the first oscillating gain if it is the first trial) and Tu the period
    of the oscillating trial. The PI gains follow from a rule: Ziegler–Nichols PI (Kp = 0.45 Ku, Ti = Tu/1.2,

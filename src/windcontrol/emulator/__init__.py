@@ -20,12 +20,7 @@ _WHERE = {
     "serve_virtual_rig": "rig", "SafetyLimits": "safety", "SafetyMonitor": "safety", "TripRecord": "safety",
 }
 
-__all__ = ["Drive", "Meter", "MentorDrive", "TorqueCalibration", "TektronixTPS2024", "GwInstekGDS820C",
-           "parse_scpi_number", "RigParams", "VirtualRig", "RigControl", "serve_virtual_rig", "LOAD_BANK",
-           "EmulatorConfig", "Emulator", "CqCurve", "LoopStats", "LoopProcessSpec", "build_emulator",
-           "run_emulator_process", "start_emulator_process", "SafetyLimits", "SafetyMonitor", "TripRecord",
-           "CompensationPI", "FilteredDerivative", "StictionKick", "TorqueLimiter", "generator_torque_measured",
-           "pmsg_torque", "steady_state"]
+__all__ = list(_WHERE)
 
 
 def __getattr__(name: str) -> Any:

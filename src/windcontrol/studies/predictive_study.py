@@ -154,7 +154,8 @@ def _rapc(turbine: Any, s: PredictiveSettings, pid_settings: Any, off_design: An
 def _cyclic(turbine: Any, s: PredictiveSettings) -> tuple[dict[str, Any], dict[str, Any]]:
     from windcontrol.control import ipc
 
-    out = ipc.compare_cyclic(turbine, s.cyclic_wind, duration=s.cyclic_duration)
+    plant = ipc.ipc_plant(turbine)
+    out = ipc.compare_cyclic(turbine, s.cyclic_wind, duration=s.cyclic_duration, plant=plant)
     m = out["metrics"]
     rows = []
     for k in ("collective", "periodic", "sampled", "averaged"):
@@ -164,7 +165,6 @@ def _cyclic(turbine: Any, s: PredictiveSettings) -> tuple[dict[str, Any], dict[s
                      "1P p2p orbit [MN m]": o["p2p_1p"] / 1e6, "orbit cost [1/s]": o["cost"],
                      "1P p2p at equal duty vs (a) [%]": 100 * v.get("excess_1p_at_equal_duty", 0.0),
                      "feed-forward iterations": out["designs"][k].ff_iterations})
-    plant = ipc.ipc_plant(turbine)
     seeds = tuple(s.seed + k for k in range(s.turbulent_seeds))
     variants = {"feedback only": {k: getattr(ipc, f"{k}_lqr")(plant, turbine, s.cyclic_wind, feedforward="none")
                                   for k in ("collective", "periodic", "sampled", "averaged")},

@@ -15,8 +15,13 @@ $(STAMP_RUN): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	touch $@
 
-$(STAMP_TEST): pyproject.toml | $(BIN)/python
+# Real files and peers that no one here wrote (OpenFAST decks, .lin files, DISCON.IN, ROSCO's libdiscon.so;
+# OpenFAST outputs): installed without their dependency trees, found by the tests with importlib.util.find_spec.
+TESTDATA := rosco==2.10.6 pcrunch==2.1.5
+
+$(STAMP_TEST): pyproject.toml Makefile | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[test]"
+	$(BIN)/python -m pip install --quiet --no-deps $(TESTDATA)
 	touch $@ $(STAMP_RUN)
 
 demo: $(STAMP_RUN)

@@ -489,6 +489,10 @@ def rig_cmd(
     load: Annotated[float, typer.Option(help="Initial load per phase \\[ohm], one of the load bank.")] = 2.0,
     turbine: Annotated[str, typer.Option(help="Turbine whose rig inertia and generator are simulated.")]
     = "small300w",
+    watch_fd: Annotated[int | None, typer.Option(hidden=True, help="Pipe from the parent: stop at its end.")]
+    = None,
+    parent_pid: Annotated[int | None, typer.Option(hidden=True, help="Stop when this parent process dies.")]
+    = None,
 ) -> None:
     """The virtual rig: DC motor + Mentor II drive + 300 W PMSG + load bank + two SCPI meters on ptys."""
     from windcontrol.emulator.rig import RigParams, serve_virtual_rig, with_load
@@ -504,7 +508,7 @@ def rig_cmd(
             console.print(f"{role}: {names[role]}")
         sys.stdout.flush()
 
-    serve_virtual_rig(params, port_file, seed=seed, on_ready=ready)
+    serve_virtual_rig(params, port_file, seed=seed, on_ready=ready, watch_fd=watch_fd, parent_pid=parent_pid)
 
 
 @app.command("emulate")
@@ -537,11 +541,15 @@ def emulate_cmd(
 
     if not 1.0 <= rate <= 1000.0:
         raise ConfigError(f"--rate: expected 1–1000 Hz, found {rate:g}")
+    if not (wind >= 0.0 and wind < float("inf")):  # the upper bound (cut-out) once the turbine is read
+        raise ConfigError(f"--wind: expected a wind speed ≥ 0 m/s, found {wind:g}")
     cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation,
                          io_timeout=io_timeout, kp=kp, ki=ki)
 
     def ready(info: dict) -> None:
-        console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}")
+        rig_info = f"  rig pid {info['rig_pid']} control {info['ports']['control']}" if info.get("rig_pid") else ""
+        console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}"
+                      + rig_info, markup=False, highlight=False)
         sys.stdout.flush()
 
     run_emulate(turbine, rig, http, config=cfg, log_path=log, token=token, seed=seed, on_ready=ready,
@@ -560,6 +568,20 @@ def estop_cmd(
     sample = send_estop(http, token, timeout)
     console.print(f"e-stop latched: {sample.get('trip_message') or sample.get('trip_cause')}", markup=False,
                   highlight=False)
+
+
+@app.command("reset")
+def reset_cmd(
+    http: Annotated[str, typer.Option(help="Dashboard HOST:PORT of the running emulator.")] = "127.0.0.1:8050",
+    token: Annotated[str | None, typer.Option(help="The dashboard's token, if it has one.")] = None,
+    timeout: Annotated[float, typer.Option(help="Deadline for the loop to report the trip cleared \\[s].")] = 5.0,
+) -> None:
+    """Clear a latched trip of a running `windcontrol emulate` through its dashboard (refused while the cause
+    persists; the loop then stays tripped and the reason is printed)."""
+    from windcontrol.emulator.session import send_reset
+
+    sample = send_reset(http, token, timeout)
+    console.print(f"trip cleared: wind {sample.get('wind')} m/s", markup=False, highlight=False)
 
 
 @app.command("tune-compensation")

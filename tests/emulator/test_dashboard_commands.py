@@ -1,11 +1,11 @@
 """Operator commands without a browser: the dashboard app's validation and token checks (FastAPI TestClient, a
-stand-in UDP "loop"), and the loop's halt/start/logging commands against the virtual rig over real ptys."""
+stand-in "loop" on the other end of a real socket pair), and the loop's halt/start/logging commands against the
+virtual rig over real ptys."""
 
 from __future__ import annotations
 
 import io
 import json
-import socket
 import time
 
 import numpy as np
@@ -19,44 +19,54 @@ from windcontrol.emulator.loop import LOG_SIGNALS, EmulatorConfig, LoopProcessSp
 from windcontrol.emulator.parquet_log import export_log, read_parquet_log
 from windcontrol.emulator.reference import steady_state
 from windcontrol.emulator.rig import LOAD_BANK
+from windcontrol.emulator.supervision import HEARTBEAT, channel_pair
 
 TOKEN = "s3cret-token"
 CURVE = {"tsr": [0.0, 1.0], "cq": [0.0, 0.01], "cp": [0.0, 0.01]}
+BASE = "http://127.0.0.1:8050"  # the Host the app answers to (its guard refuses TestClient's 'testserver')
+WS = "ws://127.0.0.1:8050"
 
 
 class FakeLoop:
-    """A UDP socket standing in for the loop: sends one sample so the dashboard learns its address, then
-    receives the forwarded commands."""
+    """The loop's end of a real socket pair: sends one sample, then receives the forwarded commands (the
+    dashboard's heartbeats are skipped)."""
 
-    def __init__(self, dashboard_addr: tuple[str, int]) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
+    def __init__(self, sock) -> None:
+        self.sock = sock
         self.sock.settimeout(2.0)
-        self.addr = dashboard_addr
 
     def hello(self, client: TestClient, url: str) -> None:
-        self.sock.sendto(json.dumps({"type": "sample", "wind": 9.0, "tripped": 0}).encode(), self.addr)
+        self.sock.send(json.dumps({"type": "sample", "wind": 9.0, "tripped": 0}).encode())
         end = time.monotonic() + 5.0
         while client.get(url).json()["sample"] is None:
             assert time.monotonic() < end, "the dashboard did not receive the stand-in loop's sample"
             time.sleep(0.02)
 
     def receive(self) -> dict:
-        return json.loads(self.sock.recv(65536))
+        while (data := self.sock.recv(65536)) == HEARTBEAT:
+            pass
+        return json.loads(data)
+
+
+def csrf_of(client: TestClient, token: str | None = TOKEN) -> dict[str, str]:
+    """Headers of a command from a program: the page's CSRF token (from GET /api/session)."""
+    q = "" if token is None else f"?token={token}"
+    return {"X-CSRF-Token": client.get("/api/session" + q).json()["csrf"]}
 
 
 @pytest.fixture
 def app_with_loop(tmp_path):
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
+    mine, theirs = channel_pair()
     # a load selection whose rig port does not exist: validation happens before any rig exchange
     rig = RigLoad("/nonexistent/rig-control", LOAD_BANK)
-    app = create_app(sock, CURVE, 20.0, token=TOKEN, loop_pid=1234, rig_load=rig, log_dir=tmp_path)
-    loop = FakeLoop(sock.getsockname())
-    with TestClient(app) as client:
+    app = create_app(mine, CURVE, 20.0, token=TOKEN, loop_pid=1234, rig_load=rig, log_dir=tmp_path,
+                     heartbeat=False)
+    loop = FakeLoop(theirs)
+    with TestClient(app, base_url=BASE) as client:
         loop.hello(client, f"/api/status?token={TOKEN}")
         yield client, loop
-    loop.sock.close()
+    theirs.close()
+    mine.close()
 
 
 def test_token_protects_api_and_websocket(app_with_loop):
@@ -66,18 +76,19 @@ def test_token_protects_api_and_websocket(app_with_loop):
             r = client.get(path + q)
             assert r.status_code == 403, (path, q, r.status_code)
             assert "token: expected the dashboard token" in r.json()["detail"]
-    assert client.post("/api/command", json={"cmd": "estop"}).status_code == 403
+    assert client.post("/api/command", json={"cmd": "estop"}, headers=csrf_of(client)).status_code == 403
     with pytest.raises(WebSocketDisconnect) as exc:
-        with client.websocket_connect("/ws") as ws:
+        with client.websocket_connect(WS + "/ws") as ws:
             ws.receive_text()
     assert exc.value.code == 1008
     # with the token: status works, the websocket pushes status, a command reaches the loop
     assert client.get(f"/api/status?token={TOKEN}").json()["loop_pid"] == 1234
-    with client.websocket_connect(f"/ws?token={TOKEN}") as ws:
+    csrf = csrf_of(client)["X-CSRF-Token"]
+    with client.websocket_connect(WS + f"/ws?token={TOKEN}&csrf={csrf}") as ws:
         assert json.loads(ws.receive_text())["type"] == "status"
         ws.send_text(json.dumps({"cmd": "halt"}))
         assert loop.receive() == {"cmd": "halt"}
-    r = client.post(f"/api/command?token={TOKEN}", json={"cmd": "estop", "source": "cli"})
+    r = client.post(f"/api/command?token={TOKEN}", json={"cmd": "estop", "source": "cli"}, headers=csrf_of(client))
     assert r.status_code == 200
     assert loop.receive() == {"cmd": "estop", "source": "cli"}
 
@@ -94,7 +105,7 @@ def test_token_protects_api_and_websocket(app_with_loop):
 ])
 def test_bad_commands_are_400_and_never_reach_the_loop(app_with_loop, body, message):
     client, loop = app_with_loop
-    r = client.post(f"/api/command?token={TOKEN}", json=body)
+    r = client.post(f"/api/command?token={TOKEN}", json=body, headers=csrf_of(client))
     assert r.status_code == 400 and message in r.json()["detail"], r.text
     loop.sock.settimeout(0.2)
     with pytest.raises(TimeoutError):
@@ -112,14 +123,15 @@ def test_log_download_errors(app_with_loop, tmp_path):
 
 
 def test_load_needs_a_virtual_rig():
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    with TestClient(create_app(sock, CURVE, 20.0)) as client:
+    mine, theirs = channel_pair()
+    with TestClient(create_app(mine, CURVE, 20.0, heartbeat=False), base_url=BASE) as client:
         assert client.get("/api/curve").json()["loads"] is None
-        r = client.post("/api/command", json={"cmd": "load", "value": 2.0})
+        r = client.post("/api/command", json={"cmd": "load", "value": 2.0}, headers=csrf_of(client, None))
         assert r.status_code == 400 and "load: expected a virtual rig" in r.json()["detail"]
-        r = client.post("/api/command", json={"cmd": "log_start"})
+        r = client.post("/api/command", json={"cmd": "log_start"}, headers=csrf_of(client, None))
         assert r.status_code == 400 and "log_start: expected the session to have a log folder" in r.json()["detail"]
+    mine.close()
+    theirs.close()
 
 
 def test_loop_halt_start_and_logging(rig, small300w, tmp_path):

@@ -6,11 +6,16 @@ active compensation (PI on Q_req − measured shaft torque, where the measured t
 from V, I and ω through the PMSG model plus J_rig·dω/dt, i.e. the source's steady-state measure extended to
 transients) → stiction kick → limits → write the torque reference. Safety trips latch the reference at zero.
 
-The loop never blocks on its observers: telemetry leaves as UDP datagrams to 127.0.0.1 (dropped when nobody
-reads), commands arrive on the same non-blocking socket, and the log is a line-buffered CSV (a kill -9 loses at
-most the line being written) or chunked Parquet. Operator commands (:data:`COMMANDS`): wind, e-stop, reset,
-halt/start (torque reference 0 while the loop keeps running / resume), log_start/log_stop (a new chunked Parquet
-log in the session's log folder, written by a thread: the tick never waits on the disk) and stop (end the loop).
+The loop never blocks on its observers: telemetry leaves as messages on the channel the parent created (an
+anonymous ``AF_UNIX`` socket pair inherited by this process only, see :mod:`.supervision`; dropped when nobody
+reads), commands and the parent's heartbeat arrive on the same non-blocking socket, and the log is a
+line-buffered CSV (a kill -9 loses at most the line being written) or chunked Parquet. The end of the channel (the
+parent died) or a heartbeat missing for ``heartbeat_timeout`` (the parent hangs) latches a 'supervisor' trip:
+torque reference 0; on the parent's death the loop then logs that tick, closes its logs and exits.
+
+Operator commands (:data:`COMMANDS`): wind, e-stop, reset, halt/start (torque reference 0 while the loop keeps
+running / resume), log_start/log_stop (a new chunked Parquet log in the session's log folder, written by a thread:
+the tick never waits on the disk) and stop (end the loop).
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ from windcontrol.emulator.compensation import (
 )
 from windcontrol.emulator.devices.base import Drive, Meter
 from windcontrol.emulator.safety import SafetyLimits, SafetyMonitor
+from windcontrol.emulator.supervision import HEARTBEAT, MAX_MESSAGE, channel_pair, set_parent_death_signal
 from windcontrol.errors import ConfigError, DeviceError, SafetyTrip
 from windcontrol.models.generator import PmsgCircuit
 
@@ -75,7 +81,9 @@ class EmulatorConfig:
     overspeed [rad/s], overtorque [N m], comm_fail_limit [-] : safety
     meter_stale_limit : periods a meter may fail before the PI freezes [-]
     io_timeout : reply deadline of one device exchange [s] (default 0.4 period, ≤ 20 ms);  retries [-]
-    telemetry_every : send a datagram every n ticks [-]
+    telemetry_every : send a telemetry message every n ticks [-]
+    heartbeat_timeout : longest silence of the parent's heartbeat before a 'supervisor' trip [s] (counted from
+        the first heartbeat; a loop without a channel has none)
     """
 
     period: float = 0.01
@@ -102,11 +110,19 @@ class EmulatorConfig:
     io_timeout: float | None = None
     retries: int = 1
     telemetry_every: int = 1
+    heartbeat_timeout: float = 2.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.period, float | int) and 0.001 <= self.period <= 1.0):
             raise ConfigError(f"period: expected 0.001–1 s (1 kHz–1 Hz), found {self.period!r}")
-        for name in ("derivative_tau", "slew", "kick_duration", "standstill"):
+        for name in ("wind", "wind_max"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, float | int) or not math.isfinite(v)
+                                  or v < 0):
+                raise ConfigError(f"{name}: expected a finite wind speed ≥ 0 m/s, found {v!r}")
+        if self.wind_max is not None and self.wind > self.wind_max:
+            raise ConfigError(f"wind: expected at most wind_max = {self.wind_max:g} m/s, found {self.wind!r}")
+        for name in ("derivative_tau", "slew", "kick_duration", "standstill", "heartbeat_timeout"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"{name}: expected a positive finite number, found {v!r}")
@@ -217,14 +233,15 @@ class Emulator:
     config : EmulatorConfig
     log_path : path of the log, optional: ``*.parquet`` → a folder of Parquet parts flushed once a second by a
         writer thread (a crash loses at most the last second); any other name → a line-buffered CSV (appended)
-    telemetry : (host, port) to send datagrams to, optional
+    channel : the loop's end of the parent's channel (:func:`.supervision.channel_pair`), optional: telemetry
+        goes out on it, commands and heartbeats come in, and its end (EOF) is the parent's death
     log_dir : folder of the operator's logs, optional: the 'log_start' command opens a new chunked Parquet log
         ``run-YYYYmmdd-HHMMSS-NNN.parquet`` inside it and 'log_stop' closes it (the loop keeps running)
     """
 
     def __init__(self, turbine: object, drive: Drive, current_meter: Meter | None, voltage_meter: Meter | None,
                  config: EmulatorConfig, *, log_path: Path | None = None,
-                 telemetry: tuple[str, int] | None = None, log_dir: Path | None = None) -> None:
+                 channel: socket.socket | None = None, log_dir: Path | None = None) -> None:
         self.turbine = turbine
         self.config = config
         self.drive, self.current_meter, self.voltage_meter = drive, current_meter, voltage_meter
@@ -266,10 +283,12 @@ class Emulator:
             self._log = csv.writer(self._log_file)
             if fresh:
                 self._log.writerow(LOG_SIGNALS)
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._sock.bind(("127.0.0.1", 0))
-        self._sock.setblocking(False)
-        self.telemetry = telemetry
+        self._chan = channel
+        if channel is not None:
+            channel.setblocking(False)
+        self.parent_lost = False
+        self._heartbeat: float | None = None  # monotonic time of the parent's last heartbeat [s]
+        self.speed_age = 10**9  # ticks since the last valid speed reading (the drive answered)
         self.telemetry_dropped = 0
         self._seq = 0
         self.log_dir = Path(log_dir) if log_dir is not None else None
@@ -281,11 +300,6 @@ class Emulator:
         self._run_logs_closing: list = []
         self._timing: dict[str, float] = {}
         self._timing_every = max(1, int(round(0.5 / config.period)))
-
-    @property
-    def command_address(self) -> tuple[str, int]:
-        """(host, port) where the loop accepts JSON command datagrams."""
-        return self._sock.getsockname()
 
     def _check_wind(self, wind: object) -> float:
         if not isinstance(wind, int | float) or isinstance(wind, bool) or not 0.0 <= wind <= self.wind_max:
@@ -306,6 +320,9 @@ class Emulator:
 
     def reset_trip(self) -> None:
         """Clear a latched trip (refused while its cause persists); PI and kick restart."""
+        if self._heartbeat_stale(time.monotonic()):
+            raise ConfigError(f"reset: expected the supervisor's heartbeat within {self.config.heartbeat_timeout:g}"
+                              f" s, found none")
         self.safety.reset(self.omega)
         self.pi.integral = 0.0
 
@@ -386,29 +403,62 @@ class Emulator:
                 "logging": self.logging_state()}
 
     def _poll_commands(self) -> None:
+        """Up to 8 messages from the parent's channel: heartbeats, JSON commands (answered), or its end."""
+        if self._chan is None:
+            return
         for _ in range(8):
             try:
-                data, addr = self._sock.recvfrom(65536)
+                data = self._chan.recv(MAX_MESSAGE)
             except (BlockingIOError, InterruptedError):
+                break
+            except OSError as exc:  # the parent's end is gone (reset): the same as EOF
+                log.debug("channel: %s", exc)
+                data = b""
+            if not data:
+                self.supervisor_lost("the emulate process (its supervisor) ended: its channel closed")
                 return
-            except OSError as exc:  # e.g. ICMP port unreachable reported on the socket
-                log.debug("command socket: %s", exc)
+            if data == HEARTBEAT:
+                self._heartbeat = time.monotonic()
                 continue
             try:
                 msg = json.loads(data)
-            except ValueError:
+            except (ValueError, RecursionError):
                 msg = None
-            answer = self.handle_command(msg) if msg is not None else \
+            answer = self.handle_command(msg) if isinstance(msg, dict) else \
                 {"type": "error", "message": f"command: expected a JSON object, found {data[:40]!r}"}
-            self._send(answer, addr)
+            self._send(answer)
+        if self._heartbeat_stale(time.monotonic()) and not self.safety.tripped:
+            self.estop_supervisor(f"no heartbeat from the emulate process (its supervisor) for more than "
+                                  f"{self.config.heartbeat_timeout:g} s")
 
-    def _send(self, obj: dict, addr: tuple[str, int] | None) -> None:
-        if addr is None:
+    def _heartbeat_stale(self, now: float) -> bool:
+        return self._heartbeat is not None and now - self._heartbeat > self.config.heartbeat_timeout
+
+    def estop_supervisor(self, message: str) -> None:
+        """Latch a 'supervisor' trip (torque reference 0 from the next write)."""
+        try:
+            self.safety.supervisor(self._now(), message)
+        except SafetyTrip:
+            self.limiter.last = 0.0
+
+    def supervisor_lost(self, message: str) -> None:
+        """The parent is gone: 'supervisor' trip, and the loop ends after logging one more (zero-torque) tick."""
+        if not self.parent_lost:
+            log.warning("emulator loop: %s; torque reference 0, stopping", message)
+        self.parent_lost = True
+        self.estop_supervisor(message)
+        self.stop_requested = True
+
+    def _send(self, obj: dict) -> None:
+        if self._chan is None or self.parent_lost:
             return
         try:
-            self._sock.sendto(json.dumps(obj).encode(), addr)
-        except OSError:
-            self.telemetry_dropped += 1
+            self._chan.send(json.dumps(obj).encode())
+        except (BlockingIOError, InterruptedError):
+            self.telemetry_dropped += 1  # nobody reads: drop, never wait
+        except OSError as exc:  # the parent's end is gone
+            log.debug("channel: %s", exc)
+            self.supervisor_lost("the emulate process (its supervisor) ended: its channel closed")
 
     def _now(self) -> float:
         return 0.0 if self._t0 is None else time.monotonic() - self._t0
@@ -448,8 +498,10 @@ class Emulator:
         try:
             self.omega = self.drive.read_speed()
             dwdt = self.deriv.update(self.omega, dt)
+            self.speed_age = 0
         except DeviceError as exc:
             ok, error, dwdt = False, str(exc), self.deriv.value
+            self.speed_age += 1
         self._read_meters()
         meters_fresh = self.meter_age < cfg.meter_stale_limit
         omega, wind = self.omega, self.wind
@@ -498,12 +550,13 @@ class Emulator:
             self._log.writerow([f"{sample[k]:.6g}" if isinstance(sample[k], float) else sample[k]
                                 for k in LOG_SIGNALS])
         self._seq += 1
-        if self.telemetry is not None and self._seq % self.config.telemetry_every == 0:
+        if self._chan is not None and self._seq % self.config.telemetry_every == 0:
             msg = dict(sample, type="sample", seq=self._seq, pid=os.getpid(), ticks=self.stats.ticks,
+                       speed_age=min(self.speed_age, 10**6) * self.config.period,
                        overruns=self.stats.overruns, trip_message=self.safety.trip.message if self.safety.trip
                        else "", comm_errors=self.comm_errors(), meter_errors=self.meter_errors,
                        running=self.running, logging=self.logging_state(), timing=self._update_timing())
-            self._send(msg, self.telemetry)
+            self._send(msg)
 
     def _update_timing(self) -> dict[str, float]:
         """Loop rate [Hz] and period jitter [s] over the last ≤ 1000 ticks, recomputed every ~0.5 s."""
@@ -554,6 +607,9 @@ class Emulator:
             if on_tick is not None:
                 on_tick(self, sample)
             st.ticks += 1
+            if self.parent_lost:  # log the zero-torque tick that follows the trip, then end (close() zeroes too)
+                self._record(self.tick(time.monotonic()))
+                break
             k += 1
             behind = time.monotonic() - (t0 + k * period)
             if behind > 0:
@@ -578,7 +634,8 @@ class Emulator:
         for plog in self._run_logs_closing:
             plog.join()
         self._run_logs_closing = []
-        self._sock.close()
+        if self._chan is not None:
+            self._chan.close()
 
     def shutdown(self) -> None:
         """:meth:`close`, then close the devices too (the end of a loop's life)."""
@@ -592,7 +649,7 @@ class Emulator:
 
 @dataclass(frozen=True)
 class LoopProcessSpec:
-    """What a loop process needs (picklable): turbine name/path, port paths, config, log, telemetry target.
+    """What a loop process needs (picklable): turbine name/path, port paths, config, log.
 
     ``ports`` has keys 'drive', 'current_meter', 'voltage_meter' (as written by ``windcontrol rig``) and
     optionally 'framing' of the drive port ('7E1' default, '8N1' on the virtual rig's pseudo-terminals).
@@ -603,7 +660,6 @@ class LoopProcessSpec:
     ports: dict[str, str]
     config: EmulatorConfig = EmulatorConfig()
     log_path: str | None = None
-    telemetry: tuple[str, int] | None = None
     duration: float | None = None
     nm_per_percent: float = 0.4
     log_dir: str | None = None
@@ -614,8 +670,8 @@ class LoopProcessSpec:
         return replace(self, config=EmulatorConfig(**{**asdict(self.config), **changes}))
 
 
-def build_emulator(spec: LoopProcessSpec) -> Emulator:
-    """Open the devices named in ``spec`` and build the :class:`Emulator` (not yet set up)."""
+def build_emulator(spec: LoopProcessSpec, channel: socket.socket | None = None) -> Emulator:
+    """Open the devices named in ``spec`` and build the :class:`Emulator` (not yet set up) on ``channel``."""
     from windcontrol.emulator.devices import GwInstekGDS820C, MentorDrive, TektronixTPS2024, TorqueCalibration
     from windcontrol.models.turbine import load_turbine
 
@@ -629,16 +685,31 @@ def build_emulator(spec: LoopProcessSpec) -> Emulator:
     cur = TektronixTPS2024(spec.ports["current_meter"], timeout=cfg.timeout, retries=cfg.retries)
     volt = GwInstekGDS820C(spec.ports["voltage_meter"], timeout=cfg.timeout, retries=cfg.retries)
     return Emulator(turbine, drive, cur, volt, cfg, log_path=Path(spec.log_path) if spec.log_path else None,
-                    telemetry=spec.telemetry, log_dir=Path(spec.log_dir) if spec.log_dir else None)
+                    channel=channel, log_dir=Path(spec.log_dir) if spec.log_dir else None)
 
 
-def run_emulator_process(spec: LoopProcessSpec) -> None:
-    """Entry point of the loop process: build, set up, run until stop/SIGTERM/duration, then zero the torque."""
+def run_emulator_process(spec: LoopProcessSpec, channel: socket.socket | None = None,
+                         parent_pid: int | None = None) -> None:
+    """Entry point of the loop process: build, set up, run until stop/SIGTERM/duration, then zero the torque.
+
+    With ``parent_pid`` the kernel sends SIGTERM when the parent dies (``prctl``); that SIGTERM, like the end of
+    ``channel``, is a 'supervisor' trip: one more tick at torque reference 0 is logged, the logs close, and the
+    process exits. A SIGTERM while the parent lives is the ordinary clean stop.
+    """
     stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda s, f: stop.set())
+    emu: Emulator | None = None
+
+    def _term(signum: int, frame: object) -> None:
+        if parent_pid is not None and os.getppid() != parent_pid and emu is not None:
+            emu.supervisor_lost("the emulate process (its supervisor) died (parent-death signal)")
+        stop.set()
+
+    signal.signal(signal.SIGTERM, _term)
     signal.signal(signal.SIGINT, lambda s, f: stop.set())
+    if parent_pid is not None:
+        set_parent_death_signal(signal.SIGTERM, expected_parent=parent_pid)
     try:
-        emu = build_emulator(spec)
+        emu = build_emulator(spec, channel)
     except (ConfigError, DeviceError) as exc:
         _startup_failed(spec, exc)
     try:
@@ -687,9 +758,19 @@ def _startup_failed(spec: LoopProcessSpec, exc: Exception) -> None:
     sys.exit(3)
 
 
-def start_emulator_process(spec: LoopProcessSpec) -> multiprocessing.Process:
-    """Start :func:`run_emulator_process` in a fresh (spawned) process and return it."""
-    proc = multiprocessing.get_context("spawn").Process(target=run_emulator_process, args=(spec,),
+def start_emulator_process(spec: LoopProcessSpec) -> tuple[multiprocessing.Process, socket.socket]:
+    """Start :func:`run_emulator_process` in a fresh (spawned) process watching this one.
+
+    Returns the process and this side's end of its channel (non-blocking ``SOCK_SEQPACKET``: JSON telemetry and
+    answers come in; JSON commands and :data:`.supervision.HEARTBEAT` go out). Only the two processes hold the
+    pair; closing this end, or this process dying, trips and ends the loop.
+    """
+    parent_end, child_end = channel_pair()
+    proc = multiprocessing.get_context("spawn").Process(target=run_emulator_process,
+                                                        args=(spec, child_end, os.getpid()),
                                                         name="windcontrol-emulator-loop", daemon=False)
-    proc.start()
-    return proc
+    try:
+        proc.start()
+    finally:
+        child_end.close()  # the child has its own copy; ours would keep the channel open after our death
+    return proc, parent_end

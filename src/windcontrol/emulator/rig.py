@@ -44,6 +44,8 @@ log = logging.getLogger(__name__)
 #: selectable star-equivalent load resistances per phase [Ω]
 LOAD_BANK: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0)
 _DRIVE_DEFAULTS = {"07.14": 1.0, "08.20": 1.0, "04.12": 0.0, "04.13": 1.0, "04.08": 0.0, "10.38": 0.0}
+#: how long the virtual rig keeps answering after its parent died [s] (the loop's last write is a few ms)
+PARENT_GRACE = 0.2
 _FAULTS = {"drive": ("none", "silent", "corrupt", "nak", "slow"),
            "current": ("none", "silent", "corrupt", "slow", "overrange"),
            "voltage": ("none", "silent", "corrupt", "slow", "overrange")}
@@ -168,6 +170,7 @@ class _Port:
     def __init__(self, role: str) -> None:
         self.role = role
         self.master, self._slave = os.openpty()
+        os.fchmod(self._slave, 0o600)  # the owner only (openpty leaves 0620: group tty may write into it)
         tty.setraw(self._slave)
         self.path = os.ttyname(self._slave)
         os.set_blocking(self.master, False)
@@ -209,6 +212,12 @@ class VirtualRig:
         self.history: deque[tuple[float, ...]] = deque(maxlen=12000)
         self._next_hist = 0.0
         self.stop_event = threading.Event()
+        self._stop_at: float | None = None
+
+    def stop_after(self, grace: float) -> None:
+        """Keep answering for ``grace`` [s] (a loop's last zero-torque write), then stop serving."""
+        at = time.monotonic() + grace
+        self._stop_at = at if self._stop_at is None else min(self._stop_at, at)
 
     @property
     def port_names(self) -> dict[str, str]:
@@ -424,12 +433,18 @@ class VirtualRig:
                 keep.append((now, fd, data[n:]))
         self._pending = keep
 
-    def serve(self, duration: float | None = None) -> None:
-        """Answer requests until :attr:`stop_event` is set (or ``duration`` [s] has passed)."""
+    def serve(self, duration: float | None = None, watch_fd: int | None = None,
+              grace: float = PARENT_GRACE) -> None:
+        """Answer requests until :attr:`stop_event` is set (or ``duration`` [s] has passed).
+
+        ``watch_fd`` : read end of a pipe whose write end only the parent holds; its end of file (the parent
+        died) stops the rig after ``grace`` [s] (:meth:`stop_after`).
+        """
         end = None if duration is None else time.monotonic() + duration
-        fds = list(self._by_fd)
+        fds = list(self._by_fd) + ([watch_fd] if watch_fd is not None else [])
         ph = self.physics
-        while not self.stop_event.is_set() and (end is None or time.monotonic() < end):
+        while not self.stop_event.is_set() and (end is None or time.monotonic() < end) \
+                and (self._stop_at is None or time.monotonic() < self._stop_at):
             wait = 0.002
             if self._pending:
                 wait = max(0.0, min(wait, min(p[0] for p in self._pending) - time.monotonic()))
@@ -437,6 +452,12 @@ class VirtualRig:
             now = time.monotonic()
             ph.advance(now)
             for fd in ready:
+                if fd == watch_fd:
+                    if not os.read(fd, 64):  # end of file: the parent is gone
+                        log.warning("virtual rig: the parent process died; stopping in %g s", grace)
+                        fds.remove(fd)
+                        self.stop_after(grace)
+                    continue
                 self._handle(self._by_fd[fd], now)
             self._flush(now)
             if now >= self._next_hist:
@@ -451,7 +472,7 @@ class VirtualRig:
 
 
 def serve_virtual_rig(params: RigParams, port_file: Path | None = None, *, seed: int = 0,
-                      on_ready=None) -> None:
+                      on_ready=None, watch_fd: int | None = None, parent_pid: int | None = None) -> None:
     """Run a :class:`VirtualRig` in this process until SIGTERM/SIGINT or a QUIT on the control port.
 
     Parameters
@@ -464,13 +485,24 @@ def serve_virtual_rig(params: RigParams, port_file: Path | None = None, *, seed:
         Seed of the rig's noise and faults.
     on_ready : callable, optional
         Called with the port-name dict once the ports are open (the CLI prints them).
+    watch_fd, parent_pid : optional
+        The parent's watch: the read end of a pipe only the parent writes to, and the parent's pid (the kernel
+        then sends SIGTERM when the parent dies). Either signal stops the rig after :data:`PARENT_GRACE` s, so
+        the loop's last zero-torque write still lands; an ordinary SIGTERM stops it at once.
     """
+    from windcontrol.emulator.supervision import set_parent_death_signal
+
     rig = VirtualRig(params, seed=seed)
 
     def _stop(signum: int, frame: object) -> None:
-        rig.stop_event.set()
+        if parent_pid is not None and os.getppid() != parent_pid:
+            rig.stop_after(PARENT_GRACE)
+        else:
+            rig.stop_event.set()
 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    if parent_pid is not None:
+        set_parent_death_signal(signal.SIGTERM, expected_parent=parent_pid)
     try:
         names = dict(rig.port_names, pid=os.getpid(), framing="8N1")
         if port_file is not None:
@@ -479,7 +511,7 @@ def serve_virtual_rig(params: RigParams, port_file: Path | None = None, *, seed:
             os.replace(tmp, port_file)
         if on_ready is not None:
             on_ready(names)
-        rig.serve()
+        rig.serve(watch_fd=watch_fd)
     finally:
         rig.close()
         for s, h in old.items():

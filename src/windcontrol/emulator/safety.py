@@ -1,4 +1,4 @@
-"""Safety supervision of the emulation loop: overspeed, over-torque, communication watchdog, e-stop.
+"""Safety supervision of the emulation loop: overspeed, over-torque, communication watchdog, e-stop, supervisor.
 
 A trip is latched: the loop sets the torque reference to zero and keeps running (reading, logging, reporting)
 until the operator resets it — and a reset is refused while its cause persists.
@@ -43,7 +43,8 @@ class SafetyLimits:
 
 @dataclass(frozen=True)
 class TripRecord:
-    """A latched trip: ``cause`` ('overspeed', 'overtorque', 'communication', 'e-stop'), text, time [s]."""
+    """A latched trip: ``cause`` ('overspeed', 'overtorque', 'communication', 'e-stop',
+    'supervisor': the parent process died or stopped sending its heartbeat), text, time [s]."""
 
     cause: str
     message: str
@@ -93,6 +94,10 @@ class SafetyMonitor:
     def estop(self, t: float, source: str) -> None:
         """Operator emergency stop."""
         self._latch("e-stop", f"emergency stop from the {source}", t)
+
+    def supervisor(self, t: float, message: str) -> None:
+        """The supervising process (``windcontrol emulate``) died or hangs."""
+        self._latch("supervisor", message, t)
 
     def reset(self, omega: float) -> None:
         """Clear a latched trip; refused (ConfigError) while overspeed persists or the drive is silent."""

@@ -1,5 +1,8 @@
-"""The dashboard server. It only *listens* to the loop (UDP datagrams) and *sends* it commands (UDP): the loop
-never waits for it, and when the datagrams stop for :data:`DEAD_AFTER` seconds the page shows the loop as dead.
+"""The dashboard server. It only *listens* to the loop and *sends* it commands, over the anonymous socket pair
+the parent created (:func:`windcontrol.emulator.supervision.channel_pair`; no port another process can reach):
+the loop never waits for it, and when the messages stop for :data:`DEAD_AFTER` seconds the page shows the loop
+as dead. It also sends the loop a heartbeat every :data:`HEARTBEAT_EVERY` s from its event loop, so a hung
+dashboard trips the loop.
 
 Commands (``POST /api/command`` with a JSON body, or a websocket text message): ``wind`` (value [m/s]), ``estop``
 (source 'dashboard' or 'cli'), ``reset``, ``start``, ``halt`` (torque reference 0, loop keeps running),
@@ -7,6 +10,12 @@ Commands (``POST /api/command`` with a JSON body, or a websocket text message): 
 virtual rig's load bank), which goes to the virtual rig's control port. ``GET /api/log?format=csv|parquet``
 downloads the operator's latest log (what was flushed so far). With a token, every /api route and /ws need
 ``?token=…``: 403, or websocket close code 1008, otherwise.
+
+The page refuses what is not its own (:mod:`.guard`): a foreign ``Host`` gets 421; a command needs the page's
+CSRF token (``X-CSRF-Token`` header, or ``?csrf=`` on /ws; in the page itself, and from ``GET /api/session``),
+a JSON content type, and — from a browser — the page's own ``Origin``: 403 / 415, or a refused handshake,
+otherwise. Bodies and frames over :data:`.guard.MAX_BODY` bytes or nested deeper than :data:`.guard.MAX_DEPTH`
+get 400 or close codes 1009 / 1003 (binary frames: 1003).
 """
 
 from __future__ import annotations
@@ -29,15 +38,21 @@ import plotly
 from fastapi import FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, JSONResponse, Response
 
+from windcontrol.emulator.dashboard.guard import MAX_BODY, BadMessage, HostGuard, parse_command, same_origin
+from windcontrol.emulator.supervision import HEARTBEAT, MAX_MESSAGE
 from windcontrol.errors import ConfigError, DeviceError
 
-__all__ = ["RigLoad", "TelemetryHub", "create_app", "DEAD_AFTER", "LOOP_COMMANDS"]
+__all__ = ["RigLoad", "TelemetryHub", "create_app", "DEAD_AFTER", "LOOP_COMMANDS", "HEARTBEAT_EVERY"]
 
 log = logging.getLogger(__name__)
 STATIC = Path(__file__).parent / "static"
 PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
 #: seconds without a datagram after which the loop is reported dead
 DEAD_AFTER = 0.5
+#: heartbeat interval to the loop [s] (the loop trips after its heartbeat_timeout, 2 s by default)
+HEARTBEAT_EVERY = 0.1
+#: a shaft-speed reading older than this is not shown as live [s] (the drive, or the rig, stopped answering)
+SPEED_STALE_AFTER = 0.1
 #: commands forwarded to the loop (``load`` goes to the virtual rig instead)
 LOOP_COMMANDS = ("wind", "estop", "reset", "start", "halt", "log_start", "log_stop")
 ESTOP_SOURCES = ("dashboard", "cli")
@@ -98,27 +113,47 @@ class RigLoad:
         return self.load
 
 
-class TelemetryHub(asyncio.DatagramProtocol):
-    """Receives the loop's datagrams; keeps the latest sample, a short history and the loop's address."""
+class TelemetryHub:
+    """Reads the loop's messages from the channel; keeps the latest sample, a short history and the answers.
 
-    def __init__(self) -> None:
+    Parameters
+    ----------
+    channel : this side's end of the loop's socket pair (non-blocking ``SOCK_SEQPACKET``)
+    """
+
+    def __init__(self, channel: socket.socket) -> None:
+        self.channel = channel
         self.latest: dict | None = None
         self.last_rx = 0.0
-        self.loop_addr: tuple[str, int] | None = None
         self.history: deque[dict] = deque(maxlen=600)
         self.answers: deque[dict] = deque(maxlen=20)
         self.n_answers = 0  # answers received so far (each answer carries its number 'n')
-        self.transport: asyncio.DatagramTransport | None = None
+        self.closed = False  # the loop's end is gone (the loop process ended)
 
-    def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        self.transport = transport  # type: ignore[assignment]
+    def readable(self) -> None:
+        """Drain the channel (called by the event loop when it is readable)."""
+        while True:
+            try:
+                data = self.channel.recv(MAX_MESSAGE)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                data = b""
+            if not data:
+                self.closed = True
+                with contextlib.suppress(ValueError, RuntimeError):
+                    asyncio.get_running_loop().remove_reader(self.channel.fileno())
+                return
+            self.message(data)
 
-    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
+    def message(self, data: bytes) -> None:
+        """One message of the loop: a sample, or an answer to a command."""
         try:
             msg = json.loads(data)
-        except ValueError:
+        except (ValueError, RecursionError):
             return
-        self.loop_addr = addr
+        if not isinstance(msg, dict):
+            return
         if msg.get("type") == "sample":
             self.latest = msg
             self.last_rx = time.monotonic()
@@ -131,21 +166,37 @@ class TelemetryHub(asyncio.DatagramProtocol):
         """Seconds since the last sample [s] (inf before the first)."""
         return time.monotonic() - self.last_rx if self.latest is not None else math.inf
 
+    def _put(self, data: bytes) -> bool:
+        if self.closed:
+            return False
+        try:
+            self.channel.send(data)
+        except (BlockingIOError, InterruptedError):
+            return False
+        except OSError:
+            self.closed = True
+            return False
+        return True
+
     def send(self, command: dict) -> None:
-        """Forward a command to the loop (dropped if the loop has never spoken)."""
-        if self.transport is None or self.loop_addr is None:
-            raise HTTPException(503, "loop: expected a running loop to send the command to, found none yet")
-        self.transport.sendto(json.dumps(command).encode(), self.loop_addr)
+        """Forward a command to the loop (503 if the loop is gone or not reading)."""
+        if self.latest is None or not self._put(json.dumps(command).encode()):
+            raise HTTPException(503, "loop: expected a running loop to send the command to, found none")
+
+    def heartbeat(self) -> None:
+        """Tell the loop its supervisor lives (dropped if the loop is not reading)."""
+        self._put(HEARTBEAT)
 
 
-def create_app(sock: socket.socket, curve: dict, wind_max: float, *, token: str | None = None,
+def create_app(channel: socket.socket, curve: dict, wind_max: float, *, token: str | None = None,
                loop_pid: int | None = None, send_period: float = 0.1, rig_load: RigLoad | None = None,
-               log_dir: Path | None = None) -> FastAPI:
-    """Build the app.
+               log_dir: Path | None = None, hosts: tuple[str, ...] = ("127.0.0.1", "localhost", "::1"),
+               heartbeat: bool = True) -> HostGuard:
+    """Build the app (wrapped in its :class:`.guard.HostGuard`; the FastAPI app itself is ``.app``).
 
     Parameters
     ----------
-    sock : a bound UDP socket on 127.0.0.1 the loop sends its telemetry to
+    channel : this side's end of the loop's channel (:func:`.start_emulator_process`)
     curve : {'tsr', 'cq', 'cp'} of the emulated turbine (lists)
     wind_max : largest accepted wind [m/s]
     token : if given, every /api and /ws request needs ``?token=…`` (required when not bound to 127.0.0.1)
@@ -153,20 +204,37 @@ def create_app(sock: socket.socket, curve: dict, wind_max: float, *, token: str 
     send_period : websocket push interval [s]
     rig_load : load selection of a virtual rig (None: a hardware rig, no load control on the page)
     log_dir : the loop's log folder (``GET /api/log`` serves the logs in it)
+    hosts : host names the server answers to (``Host`` header; anything else 421)
+    heartbeat : send the loop a heartbeat every :data:`HEARTBEAT_EVERY` s from the event loop
     """
-    hub = TelemetryHub()
+    hub = TelemetryHub(channel)
+    channel.setblocking(False)
+    csrf = secrets.token_urlsafe(32)  # per session, in the page and in GET /api/session (same origin only)
+
+    async def beat() -> None:
+        while True:
+            hub.heartbeat()
+            await asyncio.sleep(HEARTBEAT_EVERY)
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
-        transport, _ = await asyncio.get_running_loop().create_datagram_endpoint(lambda: hub, sock=sock)
+        loop = asyncio.get_running_loop()
+        loop.add_reader(channel.fileno(), hub.readable)
+        task = loop.create_task(beat()) if heartbeat else None
         try:
             yield
         finally:
-            transport.close()
+            if task is not None:
+                task.cancel()
+            with contextlib.suppress(ValueError, OSError):
+                loop.remove_reader(channel.fileno())
 
     app = FastAPI(title="windcontrol emulator", lifespan=lifespan)
     app.state.hub = hub
     app.state.rig_load = rig_load
+    app.state.csrf = csrf
+    page = (STATIC / "index.html").read_text().replace('name="csrf-token" content=""',
+                                                     f'name="csrf-token" content="{csrf}"')
 
     def _token_ok(given: str | None) -> bool:
         return token is None or (given is not None and secrets.compare_digest(given.encode(), token.encode()))
@@ -174,6 +242,35 @@ def create_app(sock: socket.socket, curve: dict, wind_max: float, *, token: str 
     def _check_token(given: str | None) -> None:
         if not _token_ok(given):
             raise HTTPException(403, "token: expected the dashboard token as ?token=…, found none or a wrong one")
+
+    def _headers(request: Request | WebSocket) -> dict[str, str]:
+        return {k.lower(): v for k, v in request.headers.items()}
+
+    def _csrf_ok(given: str | None) -> bool:
+        return given is not None and secrets.compare_digest(given.encode(), csrf.encode())
+
+    def _check_command_request(request: Request) -> None:
+        """Origin, CSRF token and content type of a state-changing request (403 / 415)."""
+        headers = _headers(request)
+        why = same_origin(headers)
+        if why is not None:
+            raise HTTPException(403, why)
+        if not _csrf_ok(headers.get("x-csrf-token")):
+            raise HTTPException(403, "csrf: expected the page's X-CSRF-Token header (GET /api/session), found "
+                                     "none or a wrong one")
+        ctype = headers.get("content-type", "").split(";")[0].strip().lower()
+        if ctype != "application/json":
+            raise HTTPException(415, f"content-type: expected application/json, found {ctype or 'none'!r}")
+
+    async def _body(request: Request) -> bytes:
+        """The request body, refused (400) as soon as it passes MAX_BODY bytes (never read whole)."""
+        chunks, n = [], 0
+        async for chunk in request.stream():
+            n += len(chunk)
+            if n > MAX_BODY:
+                raise HTTPException(400, f"command: expected a body of at most {MAX_BODY} bytes, found more")
+            chunks.append(chunk)
+        return b"".join(chunks)
 
     def _validate(cmd: object) -> dict:
         names = (*LOOP_COMMANDS, "load", "spin")
@@ -230,7 +327,10 @@ def create_app(sock: socket.socket, curve: dict, wind_max: float, *, token: str 
     def _status() -> dict:
         age = hub.age
         rig = None if rig_load is None else {"loads": list(rig_load.loads), "load": rig_load.load}
-        return {"type": "status", "alive": age < DEAD_AFTER, "age": None if math.isinf(age) else age,
+        alive = age < DEAD_AFTER and not hub.closed
+        speed_age = (hub.latest or {}).get("speed_age")
+        return {"type": "status", "alive": alive, "age": None if math.isinf(age) else age,
+                "speed_live": alive and isinstance(speed_age, int | float) and speed_age <= SPEED_STALE_AFTER,
                 "sample": hub.latest, "loop_pid": loop_pid, "answers": list(hub.answers)[-3:], "rig": rig,
                 "log_dir": None if log_dir is None else str(log_dir)}
 
@@ -251,8 +351,16 @@ def create_app(sock: socket.socket, curve: dict, wind_max: float, *, token: str 
         return runs[-1]
 
     @app.get("/")
-    async def index() -> FileResponse:
-        return FileResponse(STATIC / "index.html")
+    async def index() -> Response:
+        return Response(page, media_type="text/html", headers={
+            "Cache-Control": "no-store", "X-Frame-Options": "DENY", "Referrer-Policy": "no-referrer",
+            "Content-Security-Policy": "frame-ancestors 'none'"})
+
+    @app.get("/api/session")
+    async def api_session(request: Request) -> JSONResponse:
+        """The page's CSRF token for programs (the CLI); a browser on another origin cannot read it."""
+        _check_token(request.query_params.get("token"))
+        return JSONResponse({"csrf": csrf}, headers={"Cache-Control": "no-store"})
 
     @app.get("/static/plotly.min.js")
     async def plotly_js() -> FileResponse:
@@ -280,10 +388,11 @@ def create_app(sock: socket.socket, curve: dict, wind_max: float, *, token: str 
     @app.post("/api/command")
     async def api_command(request: Request) -> JSONResponse:
         _check_token(request.query_params.get("token"))
+        _check_command_request(request)
         try:
-            body = await request.json()
-        except ValueError as exc:
-            raise HTTPException(400, f"command: expected a JSON body, found invalid JSON ({exc})") from None
+            body = parse_command(await _body(request))
+        except BadMessage as exc:
+            raise HTTPException(exc.status, str(exc)) from None
         return JSONResponse(await _apply(_validate(body)))
 
     @app.get("/api/log")
@@ -305,8 +414,9 @@ def create_app(sock: socket.socket, curve: dict, wind_max: float, *, token: str 
 
     @app.websocket("/ws")
     async def ws(websocket: WebSocket) -> None:
-        if not _token_ok(websocket.query_params.get("token")):
-            await websocket.close(code=1008)
+        if not _token_ok(websocket.query_params.get("token")) or same_origin(_headers(websocket)) is not None \
+                or not _csrf_ok(websocket.query_params.get("csrf")):
+            await websocket.close(code=1008)  # before accept: the handshake is refused (HTTP 403)
             return
         await websocket.accept()
 
@@ -318,21 +428,31 @@ def create_app(sock: socket.socket, curve: dict, wind_max: float, *, token: str 
         task = asyncio.create_task(pusher())
         try:
             while True:
-                text = await websocket.receive_text()
+                frame = await websocket.receive()
+                if frame["type"] == "websocket.disconnect":
+                    break
+                text = frame.get("text")
+                if text is None:  # a binary frame: not a command
+                    await websocket.close(code=1003, reason="command: expected a JSON text frame, found binary")
+                    break
                 try:
-                    answer = await _apply(_validate(json.loads(text)))
+                    answer = await _apply(_validate(parse_command(text)))
                     if "load" in answer or "omega" in answer:
                         text = f"load {answer['load']:g} Ω" if "load" in answer else \
                             f"spun to {answer['omega']:g} rad/s"
                         await websocket.send_text(json.dumps({"type": "info", "message": text}))
                 except HTTPException as exc:
                     await websocket.send_text(json.dumps({"type": "error", "message": exc.detail}))
-                except ValueError:
-                    await websocket.send_text(json.dumps({"type": "error",
-                                                          "message": "command: expected JSON, found other text"}))
+                except BadMessage as exc:
+                    if exc.fatal:
+                        await websocket.close(code=exc.close_code, reason=str(exc)[:120])
+                        break
+                    await websocket.send_text(json.dumps({"type": "error", "message": str(exc)}))
         except WebSocketDisconnect:
             pass
         finally:
             task.cancel()
 
-    return app
+    guarded = HostGuard(app, hosts)
+    guarded.state = app.state  # type: ignore[attr-defined]  (the session reaches the hub through it)
+    return guarded

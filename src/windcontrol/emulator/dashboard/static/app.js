@@ -4,6 +4,8 @@
 const qs = new URLSearchParams(location.search);
 const token = qs.get("token");
 const tq = token ? ("?token=" + encodeURIComponent(token)) : "";
+// the page's CSRF token (put into the page by the server): the websocket must present it
+const csrf = document.querySelector('meta[name="csrf-token"]').content;
 const $ = (id) => document.getElementById(id);
 const N = 600;
 let ws = null, lastMsg = 0, lastPlot = 0, windMax = 20, lastAnswer = null;
@@ -44,7 +46,7 @@ async function init() {
 
 function connect() {
   const proto = location.protocol === "https:" ? "wss://" : "ws://";
-  ws = new WebSocket(proto + location.host + "/ws" + tq);
+  ws = new WebSocket(proto + location.host + "/ws" + (tq ? tq + "&" : "?") + "csrf=" + encodeURIComponent(csrf));
   ws.onmessage = (ev) => { lastMsg = Date.now(); onMessage(JSON.parse(ev.data)); };
   ws.onclose = () => { setLoop(false, "DASHBOARD DISCONNECTED"); setTimeout(connect, 1000); };
 }
@@ -71,15 +73,19 @@ function onMessage(m) {
   if (m.answers && m.answers.length) { lastAnswer = Math.max(lastAnswer || 0, ...m.answers.map((a) => a.n)); }
   else if (lastAnswer === null) { lastAnswer = 0; }
   const s = m.sample;
+  const rig = $("rig-status");
+  rig.textContent = m.speed_live ? "RIG ANSWERS" : "RIG SILENT";
+  rig.className = "badge " + (m.speed_live ? "ok" : "dead");
   if (!s) { return; }
   const tr = $("trip-status");
   tr.textContent = s.tripped ? ("TRIPPED: " + s.trip_cause) : "OK";
   tr.className = "badge " + (s.tripped ? "trip" : "ok");
   tr.title = s.trip_message || "";
   $("wind-value").textContent = s.wind.toFixed(2);
-  $("omega-value").textContent = s.omega.toFixed(2);
-  $("tsr-value").textContent = s.tsr.toFixed(3);
-  $("power-value").textContent = s.power.toFixed(1);
+  // a speed the drive did not just report (rig silent, or the loop dead) is never shown as live
+  $("omega-value").textContent = m.speed_live ? s.omega.toFixed(2) : "–";
+  $("tsr-value").textContent = m.speed_live ? s.tsr.toFixed(3) : "–";
+  $("power-value").textContent = m.speed_live ? s.power.toFixed(1) : "–";
   $("late-value").textContent = (s.lateness * 1e3).toFixed(2);
   $("overrun-value").textContent = s.overruns;
   const c = s.comm_errors || {};
@@ -98,7 +104,7 @@ function onMessage(m) {
   const lg = s.logging || {};
   $("log-status").textContent = lg.active ? ("on: " + lg.name + " (" + lg.rows + " rows)")
     : (lg.name ? ("off (last: " + lg.name + ", " + lg.rows + " rows)") : "off");
-  if (!m.alive) { return; }
+  if (!m.alive || !m.speed_live) { return; }
   push(series.t, s.t); push(series.omega, s.omega); push(series.qa, s.torque_aero);
   push(series.qc, s.torque_cmd); push(series.qg, s.torque_gen); push(series.p, s.power);
   Plotly.restyle("curve", { x: [[s.tsr]], y: [[s.cq]] }, [1]);

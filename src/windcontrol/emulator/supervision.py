@@ -1,0 +1,64 @@
+"""Parent watch of the emulator's child processes: a child whose supervisor dies (or hangs) trips to safe.
+
+Two independent signals (DESIGN, "The emulator's processes"):
+
+* the kernel's parent-death signal (``prctl(PR_SET_PDEATHSIG)``, Linux, through ctypes): SIGTERM to the child
+  the moment the thread that started it ends, however it ends (``kill -9`` included);
+* an inherited descriptor whose other end only the parent holds (the loop's command socket, the rig's watch pipe):
+  end-of-file on it is the parent's death; the loop also expects a heartbeat on it, so a *hung* parent (stopped,
+  deadlocked) trips the loop too.
+
+The channel between the dashboard and the loop is an anonymous ``AF_UNIX``/``SOCK_SEQPACKET`` socket pair created
+by the parent and inherited by the loop only: no port, no path, nothing another process can open or send to.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import logging
+import os
+import signal
+import socket
+
+__all__ = ["set_parent_death_signal", "parent_alive", "channel_pair", "HEARTBEAT", "MAX_MESSAGE"]
+
+log = logging.getLogger(__name__)
+
+#: the heartbeat message the dashboard sends the loop (not JSON: one byte, cheap to recognise)
+HEARTBEAT = b"h"
+#: largest message on the loop channel [bytes] (a telemetry sample is ~1 kB)
+MAX_MESSAGE = 65536
+_PR_SET_PDEATHSIG = 1
+
+
+def set_parent_death_signal(sig: int = signal.SIGTERM, expected_parent: int | None = None) -> bool:
+    """Ask the kernel to send ``sig`` to this process when its parent (the thread that started it) ends.
+
+    Returns False where prctl is not available (not Linux). If ``expected_parent`` is given and the parent is
+    already gone (it died before the call: this process was re-parented), ``sig`` is raised at once.
+    """
+    ok = False
+    name = ctypes.util.find_library("c")
+    if name is not None and hasattr(os, "getppid"):
+        try:
+            libc = ctypes.CDLL(name, use_errno=True)
+            ok = libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+        except (OSError, AttributeError) as exc:
+            log.debug("prctl(PR_SET_PDEATHSIG) unavailable: %s", exc)
+    if expected_parent is not None and not parent_alive(expected_parent):
+        os.kill(os.getpid(), sig)
+    return ok
+
+
+def parent_alive(expected_parent: int) -> bool:
+    """True while this process's parent is still ``expected_parent`` (a dead parent re-parents the child)."""
+    return os.getppid() == expected_parent
+
+
+def channel_pair() -> tuple[socket.socket, socket.socket]:
+    """(parent end, child end) of a fresh anonymous ``SOCK_SEQPACKET`` pair (message boundaries kept, EOF when
+    the other end's last holder is gone); the parent end is non-blocking."""
+    parent, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+    parent.setblocking(False)
+    return parent, child

@@ -549,7 +549,7 @@ def emulate_cmd(
     def ready(info: dict) -> None:
         rig_info = f"  rig pid {info['rig_pid']} control {info['ports']['control']}" if info.get("rig_pid") else ""
         console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}"
-                      + rig_info, markup=False, highlight=False)
+                      + rig_info, markup=False, highlight=False, soft_wrap=True)
         sys.stdout.flush()
 
     run_emulate(turbine, rig, http, config=cfg, log_path=log, token=token, seed=seed, on_ready=ready,

@@ -18,6 +18,13 @@ import pytest
     (["emulate", "--kp", "-1", "--http", "127.0.0.1:0"], "compensation.kp: expected a finite number ≥ 0, found -1.0"),
     (["tune-compensation", "--kp-factor", "0.9"], "kp_factor: expected 1.05–4, found 0.9"),
     (["tune-compensation", "--rule", "cohen-coon"], "rule: expected one of"),
+    # issue 19: refused before anything starts (it used to take the ~12 s of a rig and loop start-up)
+    (["emulate", "--wind", "-5"], "--wind: expected a wind speed ≥ 0 m/s, found -5"),
+    (["emulate", "--wind", "nan"], "--wind: expected a wind speed ≥ 0 m/s, found nan"),
+    # above the turbine's cut-out: refused once the turbine is read, before the (missing) port file is opened
+    (["emulate", "--wind", "50", "--rig", "/nonexistent/ports.json"], "--wind: expected 0–20 m/s (the turbine's "
+                                                                      "cut-out), found 50"),
+    (["reset", "--http", "127.0.0.1:8050", "--timeout", "0"], "--timeout: expected a positive number of seconds"),
 ])
 def test_emulate_bad_input_one_line_exit_2(args, expected):
     r = subprocess.run([sys.executable, "-m", "windcontrol.cli", *args], capture_output=True, text=True, timeout=120)
@@ -100,3 +107,21 @@ def test_emulate_with_a_silent_drive_ends_with_one_line(tmp_path):
     assert lines[-1].startswith("error: emulator loop: expected it to run until stopped, found it ended with "
                                 "status 3: ") and "Mentor II" in lines[-1], lines
     assert all(ln.startswith("error:") or "could not zero the torque reference" in ln for ln in lines), lines
+
+
+def test_emulate_on_a_busy_port_is_one_line_exit_2():
+    """Issue 19, point 8: a port in use was uvicorn's exit 3 after the rig and the loop had started; now the port
+    is bound first: exit 2, one line naming --http, and no rig or loop was started (a start-up of those takes
+    many seconds; the refusal comes before the turbine is even read)."""
+    import socket
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen(1)
+        port = busy.getsockname()[1]
+        r = subprocess.run([sys.executable, "-m", "windcontrol.cli", "emulate", "--http", f"127.0.0.1:{port}",
+                            "--turbine", "nosuch-turbine"], capture_output=True, text=True, timeout=120)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    # the port check comes before the turbine is read: the unknown turbine is not what is reported
+    assert f"--http: expected a free port at 127.0.0.1:{port}, found it in use by another program" in lines[0]

@@ -43,9 +43,11 @@ def _get(url: str, path: str, token: str | None = TOKEN) -> dict:
 
 
 def _post(url: str, body: dict, token: str | None = TOKEN) -> tuple[int, dict]:
+    """POST a command as a program does: the page's CSRF token from /api/session (with the real token)."""
     q = "" if token is None else "?token=" + token
+    csrf = _get(url, "api/session")["csrf"]
     req = urllib.request.Request(url + "api/command" + q, data=json.dumps(body).encode(),
-                                 headers={"Content-Type": "application/json"}, method="POST")
+                                 headers={"Content-Type": "application/json", "X-CSRF-Token": csrf}, method="POST")
     try:
         with urllib.request.urlopen(req, timeout=5) as r:
             return r.status, json.loads(r.read())
@@ -74,8 +76,11 @@ def emulate(tmp_path_factory, free_port):
                              "--io-timeout", "0.008",
                              "--log", str(tmp / "log.csv"), "--log-dir", str(tmp / "logs")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    loop_pid = None
+    loop_pid = rig_pid = None
     try:
+        ready = proc.stdout.readline().decode()  # "dashboard: URL  loop pid N  drive … rig pid M control …"
+        assert "rig pid" in ready, ready + proc.stderr.read().decode()[-2000:]
+        rig_pid = int(ready.split("rig pid")[1].split()[0])
         deadline = time.monotonic() + 60
         while True:
             assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
@@ -88,7 +93,7 @@ def emulate(tmp_path_factory, free_port):
                 pass
             assert time.monotonic() < deadline, "emulate did not come up within 60 s"
             time.sleep(0.2)
-        yield {"url": url, "loop_pid": loop_pid, "port": port, "proc": proc, "tmp": tmp}
+        yield {"url": url, "loop_pid": loop_pid, "rig_pid": rig_pid, "port": port, "proc": proc, "tmp": tmp}
     finally:
         proc.send_signal(signal.SIGINT)  # Ctrl-C: the clean shutdown sequence
         try:
@@ -96,12 +101,13 @@ def emulate(tmp_path_factory, free_port):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(5)
-        if loop_pid is not None:
-            try:
-                os.kill(loop_pid, 0)
-                os.kill(loop_pid, signal.SIGKILL)  # our own child, only if it outlived emulate
-            except ProcessLookupError:
-                pass
+        for pid in (loop_pid, rig_pid):
+            if pid is not None:
+                try:
+                    os.kill(pid, 0)
+                    os.kill(pid, signal.SIGKILL)  # our own grandchild, only if it outlived emulate
+                except ProcessLookupError:
+                    pass
 
 
 @pytest.fixture(scope="module")
@@ -172,7 +178,11 @@ def test_token_is_required_on_the_running_emulator(emulate):
         with connect(ws_url, open_timeout=5) as ws:
             ws.recv(5)
     assert exc.value.response.status_code == 403
-    with connect(ws_url + f"?token={TOKEN}", open_timeout=5) as ws:
+    csrf = _get(url, "api/session")["csrf"]
+    with pytest.raises(InvalidStatus):  # the token alone is not enough: the page's CSRF token too
+        with connect(ws_url + f"?token={TOKEN}", open_timeout=5) as ws:
+            ws.recv(5)
+    with connect(ws_url + f"?token={TOKEN}&csrf={csrf}", open_timeout=5) as ws:
         assert json.loads(ws.recv(5))["type"] == "status"
 
 
@@ -333,6 +343,24 @@ def test_status_shows_rate_jitter_and_comm_counters(page, emulate):
     s = _sample(emulate["url"])  # counters only grow: what the page showed is at most what the loop says now
     assert shown["#overrun-value"] <= s["overruns"] and shown["#meter-value"] <= s["meter_errors"]
     assert timeouts <= s["comm_errors"]["drive_timeouts"] and checksum <= s["comm_errors"]["drive_checksum_errors"]
+
+
+def test_dead_rig_is_not_shown_as_live(page, emulate):
+    """Next to last (issue 19, point 8): kill -9 of the virtual rig. The loop runs on (communication trip), but
+    the page must stop showing the last shaft speed as live: ω, λ and power show '–', the rig badge 'RIG
+    SILENT', within 1 s (+ 1 s for the page's 0.1 s pushes and Chromium on a loaded machine)."""
+    url = emulate["url"]
+    _ready(page, url, 9.0)
+    page.wait_for_function("document.getElementById('rig-status').textContent === 'RIG ANSWERS'", timeout=5000)
+    assert float(_text(page, "#omega-value")) > 5.0
+    os.kill(emulate["rig_pid"], signal.SIGKILL)
+    page.wait_for_function("document.getElementById('omega-value').textContent === '–' && "
+                           "document.getElementById('rig-status').textContent === 'RIG SILENT'", timeout=2000,
+                           polling=20)
+    assert _text(page, "#tsr-value") == "–" and _text(page, "#power-value") == "–"
+    st = _get(url, "api/status")
+    assert st["alive"] and not st["speed_live"] and st["sample"]["trip_cause"] == "communication"
+    page.wait_for_function("document.getElementById('loop-status').textContent === 'LOOP ALIVE'", timeout=3000)
 
 
 def test_dead_loop_is_shown_within_a_second(page, emulate):

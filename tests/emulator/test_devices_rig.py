@@ -125,3 +125,16 @@ def test_rig_control_rejects_bad_values(rig):
         ctl.set("load", 2.5)
     with pytest.raises(ConfigError, match="FAULT: expected a device"):
         ctl.fault("drive", "explode")
+
+
+def test_rig_ports_are_owner_only(rig):
+    """Issue 19, point 1: the rig's pseudo-terminals are channels between the rig, the loop and the dashboard.
+    openpty leaves them 0620 (group tty may write into them, e.g. with write(1)); only their owner may open
+    them."""
+    import os
+    import stat
+
+    ports, _ = rig
+    for role in ("drive", "current_meter", "voltage_meter", "control"):
+        st = os.stat(ports[role])
+        assert st.st_uid == os.getuid() and stat.S_IMODE(st.st_mode) == 0o600, (role, oct(st.st_mode))

@@ -607,15 +607,14 @@ class Emulator:
             if on_tick is not None:
                 on_tick(self, sample)
             st.ticks += 1
-            if self.parent_lost:  # log the zero-torque tick that follows the trip, then end (close() zeroes too)
-                self._record(self.tick(time.monotonic()))
-                break
             k += 1
             behind = time.monotonic() - (t0 + k * period)
             if behind > 0:
                 skip = int(behind / period) + 1 if behind > period * 0.5 else 0
                 st.overruns += 1
                 k += skip
+        if self.parent_lost:  # log the zero-torque tick that follows the trip, then end (close() zeroes too)
+            self._record(self.tick(time.monotonic()))
         return st
 
     def close(self) -> None:
@@ -721,6 +720,9 @@ def run_emulator_process(spec: LoopProcessSpec, channel: socket.socket | None = 
         log.info("loop stopped: %s", emu.stats.summary())
     finally:
         emu.shutdown()
+    if emu.parent_lost:  # torque 0 written, logs closed: leave now, without the interpreter's slow teardown
+        logging.shutdown()
+        os._exit(0)
 
 
 def record_run(spec: LoopProcessSpec, seconds: float, *, on_tick: Callable[[Emulator, dict], None] | None = None,

@@ -44,8 +44,11 @@ log = logging.getLogger(__name__)
 #: selectable star-equivalent load resistances per phase [Ω]
 LOAD_BANK: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0)
 _DRIVE_DEFAULTS = {"07.14": 1.0, "08.20": 1.0, "04.12": 0.0, "04.13": 1.0, "04.08": 0.0, "10.38": 0.0}
-#: how long the virtual rig keeps answering after its parent died [s] (the loop's last write is a few ms)
-PARENT_GRACE = 0.2
+#: after its parent died, the virtual rig answers until its drive has been silent this long [s] (the loop, whose
+#: parent died too, polls every period and writes torque reference 0 before it ends) …
+DRIVE_SILENT = 0.1
+#: … or at most this long [s]
+PARENT_GRACE = 2.0
 _FAULTS = {"drive": ("none", "silent", "corrupt", "nak", "slow"),
            "current": ("none", "silent", "corrupt", "slow", "overrange"),
            "voltage": ("none", "silent", "corrupt", "slow", "overrange")}
@@ -213,11 +216,14 @@ class VirtualRig:
         self._next_hist = 0.0
         self.stop_event = threading.Event()
         self._stop_at: float | None = None
+        self._last_drive = 0.0  # monotonic time of the last drive request [s]
 
     def stop_after(self, grace: float) -> None:
-        """Keep answering for ``grace`` [s] (a loop's last zero-torque write), then stop serving."""
+        """Keep answering until the drive has been silent for :data:`DRIVE_SILENT` s (its loop is gone) or for
+        ``grace`` [s] at most, then stop serving."""
         at = time.monotonic() + grace
         self._stop_at = at if self._stop_at is None else min(self._stop_at, at)
+        self._last_drive = time.monotonic()
 
     @property
     def port_names(self) -> dict[str, str]:
@@ -438,13 +444,12 @@ class VirtualRig:
         """Answer requests until :attr:`stop_event` is set (or ``duration`` [s] has passed).
 
         ``watch_fd`` : read end of a pipe whose write end only the parent holds; its end of file (the parent
-        died) stops the rig after ``grace`` [s] (:meth:`stop_after`).
+        died) stops the rig once its drive falls silent, after ``grace`` [s] at most (:meth:`stop_after`).
         """
         end = None if duration is None else time.monotonic() + duration
         fds = list(self._by_fd) + ([watch_fd] if watch_fd is not None else [])
         ph = self.physics
-        while not self.stop_event.is_set() and (end is None or time.monotonic() < end) \
-                and (self._stop_at is None or time.monotonic() < self._stop_at):
+        while not self.stop_event.is_set() and (end is None or time.monotonic() < end) and not self._orphan_done():
             wait = 0.002
             if self._pending:
                 wait = max(0.0, min(wait, min(p[0] for p in self._pending) - time.monotonic()))
@@ -458,12 +463,22 @@ class VirtualRig:
                         fds.remove(fd)
                         self.stop_after(grace)
                     continue
-                self._handle(self._by_fd[fd], now)
+                port = self._by_fd[fd]
+                if port.role == "drive":
+                    self._last_drive = now
+                self._handle(port, now)
             self._flush(now)
             if now >= self._next_hist:
                 self._next_hist = now + 0.005
                 self.history.append((now, ph.omega, ph.torque_motor, ph.torque_gen(), ph.torque_friction,
                                      ph.temperature))
+
+    def _orphan_done(self) -> bool:
+        """After :meth:`stop_after`: the grace is over, or the drive has been silent for DRIVE_SILENT s."""
+        if self._stop_at is None:
+            return False
+        now = time.monotonic()
+        return now >= self._stop_at or now - self._last_drive > DRIVE_SILENT
 
     def close(self) -> None:
         """Close every pseudo-terminal."""
@@ -487,8 +502,9 @@ def serve_virtual_rig(params: RigParams, port_file: Path | None = None, *, seed:
         Called with the port-name dict once the ports are open (the CLI prints them).
     watch_fd, parent_pid : optional
         The parent's watch: the read end of a pipe only the parent writes to, and the parent's pid (the kernel
-        then sends SIGTERM when the parent dies). Either signal stops the rig after :data:`PARENT_GRACE` s, so
-        the loop's last zero-torque write still lands; an ordinary SIGTERM stops it at once.
+        then sends SIGTERM when the parent dies). Either signal stops the rig once its drive has been silent
+        for :data:`DRIVE_SILENT` s (:data:`PARENT_GRACE` s at most), so the loop's last zero-torque write still
+        lands; an ordinary SIGTERM stops it at once.
     """
     from windcontrol.emulator.supervision import set_parent_death_signal
 
@@ -516,6 +532,9 @@ def serve_virtual_rig(params: RigParams, port_file: Path | None = None, *, seed:
         rig.close()
         for s, h in old.items():
             signal.signal(s, h)
+    if parent_pid is not None and os.getppid() != parent_pid:  # orphaned: leave without the slow teardown
+        logging.shutdown()
+        os._exit(0)
 
 
 class RigControl:

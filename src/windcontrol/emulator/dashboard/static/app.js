@@ -8,7 +8,7 @@ const tq = token ? ("?token=" + encodeURIComponent(token)) : "";
 const csrf = document.querySelector('meta[name="csrf-token"]').content;
 const $ = (id) => document.getElementById(id);
 const N = 600;
-let ws = null, lastMsg = 0, lastPlot = 0, windMax = 20, lastAnswer = null;
+let ws = null, lastMsg = 0, lastPlot = 0, plotEvery = 250, windMax = 20, lastAnswer = null;
 const series = { t: [], omega: [], qa: [], qc: [], qg: [], p: [] };
 
 function layout(title, ytitle) {
@@ -107,13 +107,17 @@ function onMessage(m) {
   if (!m.alive || !m.speed_live) { return; }
   push(series.t, s.t); push(series.omega, s.omega); push(series.qa, s.torque_aero);
   push(series.qc, s.torque_cmd); push(series.qg, s.torque_gen); push(series.p, s.power);
+  // redraw the plots at most 4 times a second, and never more than a fifth of the time: on a loaded machine a
+  // redraw can take long, and messages must not queue up behind redraws (the page would lag further and further)
+  const now = Date.now();
+  if (now - lastPlot < plotEvery) { return; }
+  const t0 = performance.now();
   Plotly.restyle("curve", { x: [[s.tsr]], y: [[s.cq]] }, [1]);
-  const now = Date.now();  // redraw the time series at most 4 times a second (the page must not load the machine)
-  if (now - lastPlot < 250) { return; }
-  lastPlot = now;
   Plotly.restyle("speed", { x: [series.t], y: [series.omega] }, [0]);
   Plotly.restyle("torque", { x: [series.t, series.t, series.t], y: [series.qa, series.qc, series.qg] }, [0, 1, 2]);
   Plotly.restyle("power", { x: [series.t], y: [series.p] }, [0]);
+  lastPlot = Date.now();
+  plotEvery = Math.min(5000, Math.max(250, 5 * (performance.now() - t0)));
 }
 
 function send(cmd) {

@@ -6,6 +6,9 @@ Every process a fixture starts is stopped in its finaliser (SIGTERM, then SIGKIL
 from __future__ import annotations
 
 import socket
+import threading
+from collections import deque
+from collections.abc import Callable
 
 import pytest
 
@@ -43,3 +46,22 @@ def _free_port() -> int:
 def free_port():
     """A callable giving a TCP port on 127.0.0.1 that was free a moment ago (the OS picks it)."""
     return _free_port
+
+
+def _drain(stream) -> Callable[[], str]:
+    """Read ``stream`` (a child's stderr pipe) in a thread so the child never blocks on a full pipe (its loop
+    logs every trip); returns a getter of the last 20 kB read."""
+    chunks: deque[bytes] = deque(maxlen=40)
+
+    def run() -> None:
+        for chunk in iter(lambda: stream.read1(512), b""):
+            chunks.append(chunk)
+
+    threading.Thread(target=run, daemon=True, name="stderr-drain").start()
+    return lambda: b"".join(chunks).decode(errors="replace")
+
+
+@pytest.fixture(scope="session")
+def drain():
+    """``drain(proc.stderr)`` → a getter of what the child wrote last (see :func:`_drain`)."""
+    return _drain

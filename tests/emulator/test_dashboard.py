@@ -67,7 +67,7 @@ def _wait(pred, timeout: float, what: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def emulate(tmp_path_factory, free_port):
+def emulate(tmp_path_factory, free_port, drain):
     tmp = tmp_path_factory.mktemp("emulate")
     port = free_port()
     url = f"http://127.0.0.1:{port}/"
@@ -77,13 +77,14 @@ def emulate(tmp_path_factory, free_port):
                              "--log", str(tmp / "log.csv"), "--log-dir", str(tmp / "logs")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     loop_pid = rig_pid = None
+    stderr = drain(proc.stderr)  # never let the children block on a full stderr pipe
     try:
         ready = proc.stdout.readline().decode()  # "dashboard: URL  loop pid N  drive … rig pid M control …"
-        assert "rig pid" in ready, ready + proc.stderr.read().decode()[-2000:]
+        assert "rig pid" in ready, ready + stderr()[-2000:]
         rig_pid = int(ready.split("rig pid")[1].split()[0])
         deadline = time.monotonic() + 60
         while True:
-            assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+            assert proc.poll() is None, stderr()[-2000:]
             try:
                 st = _get(url, "api/status")
                 if st["alive"]:

@@ -106,7 +106,7 @@ def _inet_sockets(pid: int) -> dict[str, list[int]]:
 
 
 @pytest.fixture(scope="module")
-def emulate(tmp_path_factory, free_port):
+def emulate(tmp_path_factory, free_port, drain):
     tmp = tmp_path_factory.mktemp("emulate-open")
     port = free_port()
     url = f"http://127.0.0.1:{port}/"
@@ -114,10 +114,10 @@ def emulate(tmp_path_factory, free_port):
                              "--rig", "virtual", "--http", f"127.0.0.1:{port}", "--wind", "9",
                              "--io-timeout", "0.008", "--log", str(tmp / "log.csv"), "--log-dir", str(tmp / "logs")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    info = {"url": url, "port": port, "proc": proc, "tmp": tmp}
+    info = {"url": url, "port": port, "proc": proc, "tmp": tmp, "stderr": drain(proc.stderr)}
     try:
         ready = proc.stdout.readline().decode()
-        assert "rig pid" in ready, ready + proc.stderr.read().decode()[-2000:]
+        assert "rig pid" in ready, ready + info["stderr"]()[-2000:]
         info["loop_pid"] = int(ready.split("loop pid")[1].split()[0])
         info["rig_pid"] = int(ready.split("rig pid")[1].split()[0])
         info["control"] = ready.split("control")[1].split()[0]
@@ -319,8 +319,9 @@ def test_hung_then_killed_parent_trips_and_leaves_no_orphan(page, emulate):
             assert not _gone(emulate["loop_pid"])  # a hung parent trips the loop; it does not end it
         finally:
             proc.send_signal(signal.SIGCONT)
-        _wait(lambda: _get(url, "api/status")["alive"], 5, "the page back")
-        assert _sample(url)["trip_cause"] == "supervisor"
+        # latched until reset: the first fresh sample after the stall must show it
+        _wait(lambda: (st := _get(url, "api/status"))["alive"] and st["sample"]["trip_cause"] == "supervisor", 10,
+              "the 'supervisor' trip shown after SIGCONT")
         _untrip(url)
         _wait(lambda: abs(ctl.state()["torque_ref"]) > 0.1, 10, "torque commanded again after the reset")
         seen: list[tuple[float, float]] = []
@@ -345,7 +346,8 @@ def test_hung_then_killed_parent_trips_and_leaves_no_orphan(page, emulate):
     finally:
         ctl.close()
     proc.wait(5)
-    assert all(_gone(p) for p in pids), "orphans left"
+    assert all(_gone(p) for p in pids), f"orphans left: {[p for p in pids if not _gone(p)]} of {pids}; stderr: " \
+        f"{emulate['stderr']()[-1500:]}"
     assert t_gone < 1.0, f"children gone only {t_gone:.2f} s after kill -9"
     after = [(t - t_kill, q) for t, q in seen if t > t_kill]
     assert any(q == 0.0 and dt < 1.0 for dt, q in after), after[-5:]

@@ -552,7 +552,7 @@ class Emulator:
         self._seq += 1
         if self._chan is not None and self._seq % self.config.telemetry_every == 0:
             msg = dict(sample, type="sample", seq=self._seq, pid=os.getpid(), ticks=self.stats.ticks,
-                       speed_age=min(self.speed_age, 10**6) * self.config.period,
+                       speed_age=min(self.speed_age, 10**6) * self.config.period, sent=time.monotonic(),
                        overruns=self.stats.overruns, trip_message=self.safety.trip.message if self.safety.trip
                        else "", comm_errors=self.comm_errors(), meter_errors=self.meter_errors,
                        running=self.running, logging=self.logging_state(), timing=self._update_timing())

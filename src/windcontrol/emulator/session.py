@@ -49,7 +49,7 @@ def read_port_file(path: str | Path) -> dict[str, str]:
     return ports
 
 
-def start_virtual_rig(port_file: Path, *, seed: int = 0, timeout: float = 20.0,
+def start_virtual_rig(port_file: Path, *, seed: int = 0, timeout: float = 60.0,
                       load: float | None = None) -> tuple[subprocess.Popen, dict[str, str]]:
     """Start ``windcontrol rig --virtual`` as a child process and wait for its port file.
 

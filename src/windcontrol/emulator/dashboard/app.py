@@ -156,7 +156,11 @@ class TelemetryHub:
             return
         if msg.get("type") == "sample":
             self.latest = msg
-            self.last_rx = time.monotonic()
+            # the loop's own send time (CLOCK_MONOTONIC is one clock for the machine): a backlog read after this
+            # process was stalled is old, and must not look live
+            now = time.monotonic()
+            sent = msg.get("sent")
+            self.last_rx = min(float(sent), now) if isinstance(sent, int | float) and math.isfinite(sent) else now
         else:
             self.n_answers += 1
             self.answers.append(dict(msg, n=self.n_answers))

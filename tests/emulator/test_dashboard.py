@@ -38,7 +38,7 @@ pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Debi
 
 def _get(url: str, path: str, token: str | None = TOKEN) -> dict:
     q = "" if token is None else ("&" if "?" in path else "?") + "token=" + token
-    with urllib.request.urlopen(url + path + q, timeout=3) as r:
+    with urllib.request.urlopen(url + path + q, timeout=10) as r:  # 10 s: a 2-core machine at load average 20
         return json.loads(r.read())
 
 
@@ -143,7 +143,7 @@ def _ready(page, url: str, wind: float = 9.0) -> None:
     """Through the page: clear a trip, start, set the wind, spin the rig up if it stands; then wait until the
     loop reports it running untripped at speed. (Known limitation: with 4 ms reply deadlines a start-up beside
     Chromium and other jobs on this 2-core machine can latch a communication trip; the operator's reset clears
-    it.)"""
+    it.) Deadlines 15 s: polls that return as soon as the state is reached, sized for load average 20."""
     end = time.monotonic() + 10
     while (s := _sample(url))["tripped"]:  # a reset is refused while the drive misses replies: press it again
         assert time.monotonic() < end, f"trip {s['trip_cause']!r} ({s['trip_message']}) not reset within 10 s"
@@ -151,15 +151,18 @@ def _ready(page, url: str, wind: float = 9.0) -> None:
         time.sleep(0.5)
     if not _sample(url)["running"]:
         page.click("#start")
-        _wait(lambda: _sample(url)["running"], 5, "start")
+        _wait(lambda: _sample(url)["running"], 15, "start")
     if abs(_sample(url)["wind"] - wind) > 1e-9:
         page.fill("#wind-number", str(wind))
         page.click("#wind-set")
-        _wait(lambda: abs(_sample(url)["wind"] - wind) < 1e-9, 5, f"wind {wind}")
+        _wait(lambda: abs(_sample(url)["wind"] - wind) < 1e-9, 15, f"wind {wind}")
     if _sample(url)["omega"] < 5.0:
         page.click("#spin")
-    _wait(lambda: _sample(url)["omega"] > 5.0, 5, "rotor at speed")
-    page.wait_for_function("document.getElementById('trip-status').textContent === 'OK'", timeout=5000)
+    try:
+        _wait(lambda: _sample(url)["omega"] > 5.0, 15, "rotor at speed")
+    except AssertionError as exc:  # say what the loop and the page reported
+        raise AssertionError(f"{exc}; sample {_sample(url)}; page message {_text(page, '#message')!r}") from None
+    page.wait_for_function("document.getElementById('trip-status').textContent === 'OK'", timeout=15000)
 
 
 def test_token_is_required_on_the_running_emulator(emulate):

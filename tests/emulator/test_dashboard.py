@@ -139,7 +139,7 @@ def _marker(page) -> tuple[float, float]:
                                " return [d.x[0], d.y[0]]; }"))
 
 
-def _ready(page, url: str, wind: float = 9.0) -> None:
+def _ready(page, url: str, wind: float = 9.0, attempt: int = 0) -> None:
     """Through the page: clear a trip, start, set the wind, spin the rig up if it stands; then wait until the
     loop reports it running untripped at speed. (Known limitation: with 4 ms reply deadlines a start-up beside
     Chromium and other jobs on this 2-core machine can latch a communication trip; the operator's reset clears
@@ -162,6 +162,12 @@ def _ready(page, url: str, wind: float = 9.0) -> None:
         _wait(lambda: _sample(url)["omega"] > 5.0, 15, "rotor at speed")
     except AssertionError as exc:  # say what the loop and the page reported
         raise AssertionError(f"{exc}; sample {_sample(url)}; page message {_text(page, '#message')!r}") from None
+    time.sleep(0.3)
+    if _sample(url)["tripped"] and attempt < 2:
+        # a hand spin that lands between the loop's speed and meter readings makes the measured generator torque
+        # P/ω of the old ω: an overtorque trip that is no part of what the tests check; reset and go again
+        _ready(page, url, wind, attempt + 1)
+        return
     page.wait_for_function("document.getElementById('trip-status').textContent === 'OK'", timeout=15000)
 
 
@@ -196,6 +202,8 @@ def test_slider_drag_moves_operating_point_and_speed_then_estop(page, emulate):
     page.wait_for_function("document.getElementById('wind-value').textContent === '9.00'", timeout=5000)
     # a freshly (re)loaded page first has to collect a speed trace (redrawn ≤ 4 times a second): poll, not sleep
     page.wait_for_function("(document.getElementById('speed').data || [{x: []}])[0].x.length > 10", timeout=10000)
+    # plots are redrawn at most every 0.25–1 s (less often when a redraw is slow): wait for the marker at speed
+    page.wait_for_function("document.getElementById('curve').data[1].x[0] > 1.0", timeout=15000)
     x0, _ = _marker(page)
     w0 = float(_text(page, "#omega-value"))
     t0, y0 = page.evaluate("() => { const d = document.getElementById('speed').data[0]; return [d.x, d.y]; }")
@@ -215,7 +223,7 @@ def test_slider_drag_moves_operating_point_and_speed_then_estop(page, emulate):
     wind = _sample(url)["wind"]
     assert abs(wind - float(page.input_value("#wind-slider"))) < 1e-9  # the loop took the slider's value
     # the loop follows: λ jumps down at once (marker moves left), the rotor accelerates (speed trace rises)
-    page.wait_for_function(f"document.getElementById('curve').data[1].x[0] < {x0 - 0.3}", timeout=5000)
+    page.wait_for_function(f"document.getElementById('curve').data[1].x[0] < {x0 - 0.3}", timeout=15000)
     page.wait_for_function(f"Number(document.getElementById('omega-value').textContent) > {w0 + 0.5}",
                            timeout=8000)
     t1, y1 = page.evaluate("() => { const d = document.getElementById('speed').data[0]; return [d.x, d.y]; }")

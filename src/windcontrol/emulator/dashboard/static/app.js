@@ -117,7 +117,7 @@ function onMessage(m) {
   Plotly.restyle("torque", { x: [series.t, series.t, series.t], y: [series.qa, series.qc, series.qg] }, [0, 1, 2]);
   Plotly.restyle("power", { x: [series.t], y: [series.p] }, [0]);
   lastPlot = Date.now();
-  plotEvery = Math.min(5000, Math.max(250, 5 * (performance.now() - t0)));
+  plotEvery = Math.min(1000, Math.max(250, 5 * (performance.now() - t0)));  // never more than 1 s behind
 }
 
 function send(cmd) {

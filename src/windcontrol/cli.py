@@ -186,6 +186,7 @@ def identify_cmd(
     """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures."""
     from windcontrol.ident.cli_support import identify_from_file
 
+    _output_files(("--report", report))
     res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop,
                              report=report)
     if as_json:
@@ -201,6 +202,29 @@ def identify_cmd(
     console.print(f"fit (simulation) {res['fit_percent']:.1f} %, one-step {res['fit_percent_1step']:.1f} %, "
                   f"AIC {res['aic']:.4g}; residuals white: {res['residuals_white']}, independent of the input: "
                   f"{res['residuals_independent_of_input']}")
+
+
+MEAN_WIND_MAX = 70.0
+"""Largest mean wind [m/s] a run accepts: 1.4 V_ref of IEC class I (V_ref = 50 m/s), the 50-year extreme 3-s gust
+V_e50 of IEC 61400-1; no mean wind reaches it. Between cut-out and this bound the supervisor shuts the turbine down."""
+
+
+def check_mean_wind(mean: float, field_name: str) -> None:
+    """Refuse a mean wind outside [0, 70] m/s (see ``MEAN_WIND_MAX``), or not finite."""
+    from windcontrol.errors import ConfigError
+
+    if not (np.isfinite(mean) and 0.0 <= mean <= MEAN_WIND_MAX):
+        raise ConfigError(f"{field_name}: expected a mean wind speed within 0-{MEAN_WIND_MAX:g} m/s (the IEC class I "
+                          f"50-year extreme gust), found {mean:g} m/s")
+
+
+def _output_files(*options: tuple[str, Path | None]) -> None:
+    """Check each (option, path) given names a writable file (folders created), before anything runs."""
+    from windcontrol.report import writable_file
+
+    for name, path in options:
+        if path is not None:
+            writable_file(path, name)
 
 
 _SUMMARY_ROWS = (  # (key, label, scale, unit)
@@ -271,6 +295,8 @@ def simulate_cmd(
         raise ConfigError(f"--seed: expected a non-negative integer, found {seed}")
     if tach_pulses < 0:
         raise ConfigError(f"--tach-pulses: expected a non-negative number of pulses, found {tach_pulses}")
+    check_mean_wind(mean, "--mean")
+    _output_files(("--out", out), ("--plot", plot))  # before the run, not after it
     t = load_turbine(turbine, variant=variant)
     plant = t.plant("full")
     ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
@@ -394,8 +420,10 @@ def campaign_run_cmd(
     )
 
     from windcontrol.campaign import load_campaign, run_plan
+    from windcontrol.report import writable_folder
 
     camp, text = load_campaign(file)  # validated before any cluster starts
+    writable_folder(out, "--out")  # so is the result folder (created), before any worker starts
     executor, close = _campaign_executor(out, scheduler, local_cluster, workers)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -429,31 +457,46 @@ def campaign_status_cmd(
     folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Cases and batches by status, sessions, failures, and a read-back check of every result file."""
+    """Cases and batches by status, sessions, failures, and an integrity check of the store: the catalogue against
+    the campaign, every result file against its SHA-256 and cases. Exit status 1 when it lists problems."""
     from windcontrol.campaign import CampaignStore
 
     store = CampaignStore.open(folder)
-    counts = store.counts()
-    batches = store.batches()
-    failed = [{"batch_id": b.batch_id, "error": b.error} for b in batches if b.status == "failed"]
+    st = store.status()
+    counts = st["cases"]
+    failed = [{"batch_id": b.batch_id, "error": b.error} for b in store.batches() if b.status == "failed"]
     problems = store.verify()
-    obj = {"campaign": store.campaign.name, "cases": counts,
-           "batches": {s: sum(b.status == s for b in batches) for s in ("pending", "running", "done", "failed")},
-           "sessions": store.sessions(), "failed": failed, "problems": problems}
+    obj = {"campaign": store.campaign.name, "cases": counts, "batches": st["batches"],
+           "stale_running": st["stale_running"], "sessions": store.sessions(), "failed": failed,
+           "problems": problems}
     if as_json:
         _print_json(obj)
-        return
+    else:
+        _print_status(store, folder, obj)
+    if problems:
+        raise typer.Exit(1)
+
+
+def _print_status(store, folder: Path, obj: dict) -> None:
+    counts = obj["cases"]
     table = Table(title=f"campaign {store.campaign.name} · {folder}")
     for col in ("status", "cases", "batches"):
         table.add_column(col, justify="right")
     for s in ("done", "pending", "running", "failed"):
         table.add_row(s, str(counts[s]), str(obj["batches"][s]))
-    table.add_row("total", str(counts["total"]), str(len(batches)))
+    table.add_row("total", str(counts["total"]), str(sum(obj["batches"].values())))
     console.print(table)
-    console.print(f"{len(obj['sessions'])} session(s): " + "; ".join(s["executor"] for s in obj["sessions"]))
-    for f in failed:
-        console.print(f"batch {f['batch_id']} failed: {f['error']}", markup=False, highlight=False)
-    console.print("files: all read back" if not problems else "files: " + "; ".join(problems), markup=False)
+    plain = dict(markup=False, highlight=False, emoji=False, soft_wrap=True)
+    console.print(f"{len(obj['sessions'])} session(s): " + "; ".join(s["executor"] for s in obj["sessions"]), **plain)
+    if obj["stale_running"]:
+        console.print(f"{obj['stale_running']} batch(es) left running by a runner that is gone: counted pending "
+                      "(run the campaign again to resume)", **plain)
+    for f in obj["failed"]:
+        console.print(f"batch {f['batch_id']} failed: {f['error']}", **plain)
+    if not obj["problems"]:
+        console.print("files: all read back, checksums and catalogue verified", **plain)
+    for p in obj["problems"]:
+        console.print(f"problem: {p}", **plain)
 
 
 @campaign_app.command("report")
@@ -697,6 +740,7 @@ def loads_cmd(
     from windcontrol.models.turbine import load_turbine
     from windcontrol.studies.loads import LoadSweepSettings, load_sweep
 
+    _output_files(("--plot", plot))
     t = load_turbine(turbine)
     wl = _parse_winds(winds)
     settings = LoadSweepSettings(winds=tuple(wl), seeds=seeds, duration=duration, lead_in=lead_in, v_mean=v_mean, k=k)
@@ -757,12 +801,22 @@ def loads_cmd(
                   f"{res.lifetime['DEL_blade_root_m10'] / 1e3:.0f} kN m; batch {res.seconds:.1f} s")
 
 
-def main() -> None:
-    """Console-script entry point: library errors become one line on stderr and exit status 2."""
+def error_line(exc: BaseException) -> str:
+    """The one stderr line of an error: ``error: <message>`` with line breaks folded, printed verbatim (no rich
+    markup, emoji codes or highlighting: ``4:cat:2`` stays ``4:cat:2``)."""
+    return "error: " + " ".join(str(exc).split("\n")).strip() + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: library errors become one line on stderr and exit status 2.
+
+    ``argv`` (default ``sys.argv[1:]``) lets tests run the real entry point in-process.
+    """
     try:
-        app(standalone_mode=True)
+        app(args=argv, prog_name="windcontrol", standalone_mode=True)
     except WindControlError as exc:
-        err_console.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        sys.stderr.write(error_line(exc))
+        sys.stderr.flush()
         sys.exit(2)
 
 

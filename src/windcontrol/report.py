@@ -9,6 +9,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+import os
 import platform
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -33,6 +34,31 @@ def writable_folder(out: str | Path, field_name: str = "out") -> Path:
     except OSError as exc:
         raise ConfigError(f"{field_name}: expected a writable folder, found {out} ({exc.strerror})") from exc
     return out
+
+
+def writable_file(path: str | Path, field_name: str = "out") -> Path:
+    """Check that a file can be written at ``path`` before a run starts: its folder is created if missing, and it
+    must not be a folder itself nor lie under a file. Raises ConfigError naming ``field_name``."""
+    from windcontrol.errors import ConfigError
+
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{field_name}: expected a file name, found the folder {path}")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ConfigError(f"{field_name}: expected a path under folders, found {path} under the file "
+                                  f"{parent}")
+            break
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        probe = path.parent / f".write-test-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f"{field_name}: expected a writable folder for {path.name}, found {path.parent} "
+                          f"({exc.strerror})") from exc
+    return path
 
 
 def software_versions() -> dict[str, str]:

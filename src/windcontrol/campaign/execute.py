@@ -51,7 +51,7 @@ from windcontrol.campaign.spec import (
     load_campaign,
     load_file_wind,
 )
-from windcontrol.campaign.store import CampaignStore
+from windcontrol.campaign.store import CampaignStore, runner_lock
 from windcontrol.errors import ConfigError, WindControlError
 
 __all__ = ["BatchTask", "BatchOutput", "CampaignError", "CampaignPlan", "DaskExecutor", "LocalExecutor",
@@ -310,8 +310,44 @@ def run_batch(task: BatchTask) -> BatchOutput:
 # ------------------------------------------------------------------------------------------------------
 # Executors
 # ------------------------------------------------------------------------------------------------------
-def _init_local_worker(cache_dir: str | None) -> None:
-    """Initializer of a local worker process: JAX's persistent compilation cache in the store (optional)."""
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def exit_with_parent(parent_pid: int, poll_s: float = 0.2) -> None:
+    """Make this process end when ``parent_pid`` (the process that started it) dies, however it dies.
+
+    Two mechanisms: on Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``), and a
+    daemon thread checks every ``poll_s`` [s] that the parent is still this process's parent (reparenting means
+    it died; this also covers other systems and a parent that died before the ``prctl`` call). A worker holds no
+    state of its own (the runner alone writes the store), so dying at once loses nothing.
+    """
+    import ctypes
+    import signal
+    import sys
+    import threading
+
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError) as exc:  # no libc prctl: the watchdog alone
+            log.warning("prctl(PR_SET_PDEATHSIG) unavailable (%s); parent watchdog only", exc)
+    if os.getppid() != parent_pid:  # the parent died before the prctl call
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="windcontrol-parent-watchdog", daemon=True).start()
+
+
+def _init_local_worker(cache_dir: str | None, parent_pid: int | None = None) -> None:
+    """Initializer of a local worker process: exit with the runner (``parent_pid``), and JAX's persistent
+    compilation cache in the store (optional)."""
+    if parent_pid is not None:
+        exit_with_parent(parent_pid)
     import jax
 
     import windcontrol  # noqa: F401  (float64)
@@ -357,7 +393,7 @@ class LocalExecutor:
         breaks = 0
         while pending:
             pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_init_local_worker,
-                                       initargs=(cache,))
+                                       initargs=(cache, os.getpid()))
             try:
                 futs = {pool.submit(run_batch, t): b for b, t in pending.items()}
                 for f in as_completed(futs):
@@ -510,6 +546,12 @@ def run_plan(camp: Campaign, text: str, out: str | Path, *, executor: LocalExecu
     plan = plan_campaign(camp)
     if executor is None:
         executor = LocalExecutor(workers=min(2, os.cpu_count() or 1), compilation_cache=out / ".jax-cache")
+    with runner_lock(out):  # before the store is opened: a second runner must not reset the first's batches
+        return _run_locked(camp, text, out, plan, executor, progress, retry_failed)
+
+
+def _run_locked(camp: Campaign, text: str, out: Path, plan: CampaignPlan, executor: LocalExecutor | DaskExecutor,
+                progress: Callable[[RunProgress], None] | None, retry_failed: bool) -> RunSummary:
     store = CampaignStore.create(out, camp, text, plan.cases, plan.batch_of, executor.description)
     todo = store.todo(retry_failed)
     counts = store.counts()

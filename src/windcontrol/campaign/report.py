@@ -133,10 +133,19 @@ def campaign_report(folder: str | Path) -> tuple[CampaignTables, Path]:
     -------
     (CampaignTables, Path)
         The tables and the report's path.
+
+    Raises
+    ------
+    DataError
+        The store fails its integrity check (:meth:`CampaignStore.verify`) or has no finished case.
     """
     from windcontrol.report import Report
 
     store = CampaignStore.open(folder)
+    problems = store.verify()  # a damaged or edited store is not reported on
+    if problems:
+        raise DataError(f"{store.folder}: expected a sound result store, found {len(problems)} problem(s), the first: "
+                        f"{problems[0]} (see 'windcontrol campaign status')")
     tables = campaign_tables(store)
     out = store.folder / "report"
     out.mkdir(exist_ok=True)

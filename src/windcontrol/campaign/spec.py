@@ -47,6 +47,7 @@ import hashlib
 import importlib
 import itertools
 import json
+import keyword
 import math
 import tomllib
 from dataclasses import dataclass
@@ -232,6 +233,15 @@ class Campaign(_Model):
     outputs: Outputs = Field(default_factory=Outputs)
     postprocess: PostProcess = Field(default_factory=PostProcess)
 
+    @field_validator("imports")
+    @classmethod
+    def _dotted(cls, v: list[str]) -> list[str]:
+        for mod in v:
+            parts = mod.split(".")
+            if not all(p.isidentifier() and not keyword.iskeyword(p) for p in parts):
+                raise ValueError(f"expected absolute dotted module names such as 'mypkg.controllers', found {mod!r}")
+        return v
+
     @property
     def dt_ctrl(self) -> float:
         """Controller sample time [s] (default ``dt``)."""
@@ -364,9 +374,7 @@ def parse_campaign(text: str, source: str = "<campaign>", folder: Path | None = 
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: expected valid TOML, found a syntax error ({exc})") from exc
     raw = _resolve(raw, folder or Path.cwd())
-    for mod in raw.get("imports", []) if isinstance(raw.get("imports"), list) else []:
-        _import(str(mod), source)
-    try:
+    try:  # the whole file first: no module named in 'imports' runs before the file is known to be valid
         camp = Campaign.model_validate(raw)
     except ValidationError as exc:
         raise ConfigError(_format_validation(source, exc)) from None
@@ -402,6 +410,9 @@ def load_campaign(path: str | Path) -> tuple[Campaign, str]:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read the campaign file ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: expected a UTF-8 text campaign file, found binary data (byte {exc.start})") \
+            from None
     return parse_campaign(text, str(p), p.parent.resolve()), text
 
 
@@ -411,6 +422,9 @@ def _import(mod: str, source: str) -> None:
     except ImportError as exc:
         raise ConfigError(f"{source}: field 'imports': expected an importable module, found {mod!r} ({exc})") \
             from exc
+    except Exception as exc:  # noqa: BLE001 - user code failing at import is bad input, reported in one line
+        raise ConfigError(f"{source}: field 'imports': expected a module that imports cleanly, found {mod!r} "
+                          f"raising {type(exc).__name__}: {exc}") from exc
 
 
 def check_campaign(camp: Campaign, source: str = "<campaign>") -> None:

@@ -14,13 +14,20 @@ exists complete or not at all; only then does one transaction mark the batch and
 killed at any point leaves at worst a stale temporary file (removed on reopen) or a complete file whose batch is
 still ``pending`` (rewritten by the same deterministic batch on resume): every case ends in exactly one file.
 Statuses: ``pending`` → ``running`` → ``done`` | ``failed``; ``running`` returns to ``pending`` on reopen.
+
+Integrity: the catalogue records each part's SHA-256 (verified by ``status`` and ``report``, see
+:mod:`windcontrol.campaign.integrity`); part names are relative to ``results/`` and ``timeseries/``. A runner holds
+an exclusive lock on ``runner.lock`` while it runs, so that ``status`` tells batches a living runner is running from
+ones left ``running`` by a runner that was killed.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import logging
 import os
+import socket
 import sqlite3
 import time
 from collections.abc import Iterator, Sequence
@@ -29,10 +36,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
+from windcontrol.campaign.integrity import file_sha256, part_path, store_problems
 from windcontrol.campaign.spec import Campaign, Case
 from windcontrol.errors import ConfigError, DataError
 
-__all__ = ["CampaignStore", "BatchRecord", "software_versions_all", "write_parquet_atomic"]
+__all__ = ["CampaignStore", "BatchRecord", "runner_lock", "software_versions_all", "write_parquet_atomic"]
 
 log = logging.getLogger(__name__)
 
@@ -40,7 +50,8 @@ _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS batches (
     batch_id INTEGER PRIMARY KEY, status TEXT NOT NULL, n_cases INTEGER NOT NULL, attempts INTEGER NOT NULL,
-    file TEXT, ts_file TEXT, worker TEXT, wall_s REAL, started REAL, finished REAL, error TEXT);
+    file TEXT, ts_file TEXT, worker TEXT, wall_s REAL, started REAL, finished REAL, error TEXT, sha256 TEXT,
+    ts_sha256 TEXT);
 CREATE TABLE IF NOT EXISTS cases (
     case_id INTEGER PRIMARY KEY, batch_id INTEGER NOT NULL, turbine TEXT, controller TEXT, variant INTEGER,
     settings TEXT, wind_index INTEGER, wind_type TEXT, wind_speed REAL, seed INTEGER, status TEXT NOT NULL,
@@ -114,6 +125,8 @@ class BatchRecord:
     worker: str | None
     wall_s: float | None
     error: str | None
+    sha256: str | None = None
+    ts_sha256: str | None = None
 
 
 class CampaignStore:
@@ -128,6 +141,7 @@ class CampaignStore:
         self.db_path = self.folder / "catalogue.sqlite"
         self.results_dir = self.folder / "results"
         self.timeseries_dir = self.folder / "timeseries"
+        self._info: dict[str, Any] | None = None
 
     # -- opening -----------------------------------------------------------------------------------------
     @classmethod
@@ -150,7 +164,7 @@ class CampaignStore:
         folder = Path(folder)
         frozen = folder / "campaign.json"
         if frozen.exists():
-            old = json.loads(frozen.read_text(encoding="utf-8"))
+            old = _read_json(frozen)
             if old.get("digest") != campaign.digest():
                 raise ConfigError(f"--out {folder}: expected the folder of this campaign (or a new folder), found "
                                   f"the results of a different campaign {old.get('campaign', {}).get('name')!r} "
@@ -158,7 +172,11 @@ class CampaignStore:
             store = cls(folder, campaign)
             store._recover()
         else:
-            folder.mkdir(parents=True, exist_ok=True)
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise ConfigError(f"--out {folder}: expected a folder that can be created, found {exc.strerror} "
+                                  f"({exc.filename})") from exc
             store = cls(folder, campaign)
             for stale in ("catalogue.sqlite", "catalogue.sqlite-wal", "catalogue.sqlite-shm"):
                 (folder / stale).unlink(missing_ok=True)  # a store whose creation was interrupted
@@ -180,17 +198,30 @@ class CampaignStore:
         if not frozen.is_file() or not (folder / "catalogue.sqlite").is_file():
             raise ConfigError(f"DIR: expected a campaign result folder (campaign.json, catalogue.sqlite), "
                               f"found none in {folder}")
-        info = json.loads(frozen.read_text(encoding="utf-8"))
-        camp = Campaign.model_validate(info["campaign"])
-        return cls(folder, camp)
+        info = _read_json(frozen)
+        try:
+            camp = Campaign.model_validate(info["campaign"])
+        except (KeyError, TypeError, ValidationError) as exc:
+            first = exc.errors()[0]["msg"] if isinstance(exc, ValidationError) else f"{type(exc).__name__}: {exc}"
+            raise DataError(f"{frozen}: expected the store's validated campaign under 'campaign', found an invalid "
+                            f"record ({first})") from None
+        store = cls(folder, camp)
+        store._info = info
+        return store
 
     @contextmanager
     def _db(self) -> Iterator[sqlite3.Connection]:
-        conn = sqlite3.connect(self.db_path, timeout=30.0, isolation_level=None)
+        """A connection; any SQLite error (a damaged file, a missing table) becomes one DataError naming it."""
+        try:
+            conn = sqlite3.connect(self.db_path, timeout=30.0, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise DataError(f"{self.db_path}: expected a readable SQLite catalogue, found: {exc}") from exc
         try:
             conn.execute("PRAGMA journal_mode=WAL")
             conn.execute("PRAGMA synchronous=FULL")
             yield conn
+        except sqlite3.DatabaseError as exc:
+            raise DataError(f"{self.db_path}: expected a readable SQLite catalogue, found: {exc}") from exc
         finally:
             conn.close()
 
@@ -219,7 +250,7 @@ class CampaignStore:
             for b in batch_of:
                 sizes[b] = sizes.get(b, 0) + 1
             conn.executemany("INSERT INTO batches VALUES (?, 'pending', ?, 0, NULL, NULL, NULL, NULL, NULL, NULL, "
-                             "NULL)", sorted(sizes.items()))
+                             "NULL, NULL, NULL)", sorted(sizes.items()))
             conn.executemany(
                 "INSERT INTO cases VALUES (:case_id, :batch_id, :turbine, :controller, :variant, :settings, "
                 ":wind_index, :wind_type, :wind_speed, :seed, 'pending', NULL, NULL)",
@@ -240,6 +271,7 @@ class CampaignStore:
             for tmp in d.glob(".*.tmp-*"):
                 log.info("removing stale temporary file %s", tmp)
                 tmp.unlink()
+        self._migrate()
         self.release_running()
         with self._tx() as conn:
             rows = conn.execute("SELECT batch_id, file, ts_file FROM batches WHERE status = 'done'").fetchall()
@@ -249,8 +281,8 @@ class CampaignStore:
                     if name is None:
                         continue
                     try:
-                        pq.read_metadata(d / name)
-                    except (OSError, ValueError) as exc:
+                        pq.read_metadata(part_path(d, name, f"batch {b}"))
+                    except (OSError, ValueError) as exc:  # DataError is a ValueError
                         log.warning("batch %d: file %s unreadable (%s); re-queued", b, name, exc)
                         ok = False
                 if not ok:
@@ -258,9 +290,17 @@ class CampaignStore:
                                  "WHERE batch_id = ?", (b,))
                     conn.execute("UPDATE cases SET status = 'pending' WHERE batch_id = ?", (b,))
 
+    def _migrate(self) -> None:
+        """Add the checksum columns to a catalogue written before they existed (their rows stay NULL)."""
+        with self._tx() as conn:
+            cols = {r[1] for r in conn.execute("PRAGMA table_info(batches)").fetchall()}
+            for c in ("sha256", "ts_sha256"):
+                if c not in cols:
+                    conn.execute(f"ALTER TABLE batches ADD COLUMN {c} TEXT")
+
     def _record_session(self, executor: str) -> None:
         vers = software_versions_all()
-        first = json.loads((self.folder / "versions.json").read_text(encoding="utf-8"))
+        first = _read_json(self.folder / "versions.json")
         diff = {k: (first.get(k), v) for k, v in vers.items() if first.get(k) != v and k != "platform"}
         if diff:
             log.warning("software versions differ from the first run of this campaign: %s", diff)
@@ -271,7 +311,10 @@ class CampaignStore:
     # -- work ----------------------------------------------------------------------------------------------
     def batches(self, status: str | None = None) -> list[BatchRecord]:
         """Batch rows (all, or those with ``status``)."""
-        q = "SELECT batch_id, status, n_cases, attempts, file, ts_file, worker, wall_s, error FROM batches"
+        with self._db() as conn:
+            cols = {r[1] for r in conn.execute("PRAGMA table_info(batches)").fetchall()}
+        sums = "sha256, ts_sha256" if {"sha256", "ts_sha256"} <= cols else "NULL, NULL"
+        q = f"SELECT batch_id, status, n_cases, attempts, file, ts_file, worker, wall_s, error, {sums} FROM batches"
         args: tuple = ()
         if status is not None:
             q += " WHERE status = ?"
@@ -314,16 +357,16 @@ class CampaignStore:
             raise DataError(f"batch {batch_id}: expected results for cases {expected}, found {got}")
         meta = {"campaign": self.campaign.name, "digest": self.campaign.digest(), "batch_id": batch_id}
         name = f"batch-{batch_id:05d}.parquet"
-        write_parquet_atomic(results, self.results_dir / name, meta)
-        ts_name = None
+        sha = file_sha256(write_parquet_atomic(results, self.results_dir / name, meta))
+        ts_name = ts_sha = None
         if timeseries is not None:
             ts_name = name
-            write_parquet_atomic(timeseries, self.timeseries_dir / ts_name, meta)
+            ts_sha = file_sha256(write_parquet_atomic(timeseries, self.timeseries_dir / ts_name, meta))
         now = time.time()
         with self._tx() as conn:
             conn.execute("UPDATE batches SET status = 'done', file = ?, ts_file = ?, worker = ?, wall_s = ?, "
-                         "finished = ?, error = NULL WHERE batch_id = ?", (name, ts_name, worker, wall_s, now,
-                                                                            batch_id))
+                         "finished = ?, error = NULL, sha256 = ?, ts_sha256 = ? WHERE batch_id = ?",
+                         (name, ts_name, worker, wall_s, now, sha, ts_sha, batch_id))
             conn.execute("UPDATE cases SET status = 'done', finished = ?, error = NULL WHERE batch_id = ?",
                          (now, batch_id))
 
@@ -345,8 +388,58 @@ class CampaignStore:
         with self._db() as conn:
             rows = dict(conn.execute("SELECT status, COUNT(*) FROM cases GROUP BY status").fetchall())
         out = {s: int(rows.get(s, 0)) for s in STATUSES}
-        out["total"] = sum(out.values())
+        out["total"] = int(sum(rows.values()))  # cases of an unknown status count too (verify names them)
         return out
+
+    def case_rows(self, columns: Sequence[str]) -> list[tuple]:
+        """``(case_id, batch_id, status, *columns)`` of every catalogue case, values as stored."""
+        with self._db() as conn:
+            return conn.execute(f"SELECT case_id, batch_id, status, {', '.join(columns)} FROM cases "
+                                "ORDER BY case_id").fetchall()
+
+    def digest_problems(self) -> list[str]:
+        """The campaign's digest against the one in ``campaign.json`` and the one in the catalogue."""
+        want = self.campaign.digest()
+        info = self._info or _read_json(self.folder / "campaign.json")
+        with self._db() as conn:
+            row = conn.execute("SELECT value FROM meta WHERE key = 'digest'").fetchone()
+        out = []
+        if info.get("digest") != want:
+            out.append(f"{self.folder / 'campaign.json'}: field 'digest': expected {want[:16]}… (of its campaign), "
+                       f"found {str(info.get('digest'))[:16]}…")
+        if row is None or row[0] != want:
+            out.append(f"{self.db_path}: table 'meta': expected digest {want[:16]}…, found "
+                       f"{None if row is None else str(row[0])[:16] + '…'}")
+        return out
+
+    # -- the runner's lock ---------------------------------------------------------------------------------
+    def runner_alive(self) -> bool:
+        """Whether a runner holds this store's lock now."""
+        try:
+            fd = os.open(self.folder / "runner.lock", os.O_RDONLY)
+        except FileNotFoundError:
+            return False
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        finally:
+            os.close(fd)
+        return False
+
+    def status(self) -> dict[str, Any]:
+        """Cases and batches by status as ``status`` shows them: ``running`` only while a runner lives; work left
+        ``running`` by a runner that died counts as ``pending`` (``stale_running`` batches; a resume reruns it)."""
+        cases, batches = self.counts(), self.batches()
+        by = {s: sum(b.status == s for b in batches) for s in STATUSES}
+        stale = 0
+        if by["running"] and not self.runner_alive():
+            stale = by["running"]
+            by["pending"] += by.pop("running")
+            by["running"] = 0
+            cases["pending"] += cases["running"]
+            cases["running"] = 0
+        return {"cases": cases, "batches": by, "stale_running": stale}
 
     def cases_frame(self) -> Any:
         """The catalogue's cases as a DataFrame."""
@@ -372,7 +465,11 @@ class CampaignStore:
 
         parts = []
         for b in self.batches("done"):
-            parts.append(_read(self.results_dir / b.file))
+            path = part_path(self.results_dir, b.file, f"{self.db_path}: batch {b.batch_id}: field 'file'")
+            part = _read(path)
+            if "case_id" not in part.columns:
+                raise DataError(f"{path}: expected a 'case_id' column, found columns {list(part.columns)[:8]}")
+            parts.append(part)
         if not parts:
             return pd.DataFrame()
         df = pd.concat(parts, ignore_index=True)
@@ -389,27 +486,21 @@ class CampaignStore:
                                (case_id,)).fetchone()
         if row is None or row[0] is None:
             raise DataError(f"case {case_id}: expected stored time series, found none")
-        df = _read(self.timeseries_dir / row[0])
+        df = _read(part_path(self.timeseries_dir, row[0], f"{self.db_path}: case {case_id}: field 'ts_file'"))
+        if "case_id" not in df.columns:
+            raise DataError(f"{self.timeseries_dir / row[0]}: expected a 'case_id' column, found none")
         return df[df["case_id"] == case_id].drop(columns=["case_id"]).reset_index(drop=True)
 
     def verify(self) -> list[str]:
-        """Read every catalogued file back; the problems found (empty: the store is sound)."""
-        problems = []
-        for b in self.batches():
-            if b.status != "done":
-                continue
-            for name, d in ((b.file, self.results_dir), (b.ts_file, self.timeseries_dir)):
-                if name is None:
-                    continue
-                try:
-                    df = _read(d / name)
-                except DataError as exc:
-                    problems.append(str(exc))
-                    continue
-                if sorted(set(df["case_id"].tolist())) != self.case_ids(b.batch_id):
-                    problems.append(f"{d / name}: expected cases {self.case_ids(b.batch_id)}, found "
-                                    f"{sorted(set(df['case_id'].tolist()))}")
-        return problems
+        """Check the catalogue against the campaign and every catalogued file against its checksum and cases;
+        the problems found, one line each (empty: the store is sound). See :mod:`windcontrol.campaign.integrity`.
+
+        Raises
+        ------
+        DataError
+            The catalogue itself is unreadable.
+        """
+        return store_problems(self)
 
 
 def _read(path: Path) -> Any:
@@ -420,6 +511,50 @@ def _read(path: Path) -> Any:
         return pq.read_table(path).to_pandas()
     except (OSError, pa.ArrowInvalid) as exc:
         raise DataError(f"{path}: expected a readable Parquet file, found: {exc}") from exc
+
+
+@contextmanager
+def runner_lock(folder: str | Path) -> Iterator[None]:
+    """Hold ``folder/runner.lock`` exclusively while a runner writes the store (the folder is created; the kernel
+    releases the lock when the runner dies, however it dies).
+
+    Raises
+    ------
+    ConfigError
+        The folder cannot be created, or another living runner holds the lock.
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(folder / "runner.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise ConfigError(f"--out {folder}: expected a folder that can be created and written, found "
+                          f"{exc.strerror} ({exc.filename})") from exc
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "unknown"
+            raise ConfigError(f"--out {folder}: expected a folder no other runner is writing, found one running "
+                              f"({holder})") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{socket.gethostname()}:{os.getpid()}".encode(), 0)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    """A JSON object file of the store, or DataError naming it (unreadable, not JSON, not an object)."""
+    try:
+        obj = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise DataError(f"{path}: expected a readable file, found {exc.strerror}") from exc
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DataError(f"{path}: expected a JSON record of the store, found unreadable content ({exc})") from None
+    if not isinstance(obj, dict):
+        raise DataError(f"{path}: expected a JSON object, found {type(obj).__name__}")
+    return obj
 
 
 def _write_json_atomic(path: Path, obj: Any) -> None:

@@ -187,6 +187,39 @@ def _check_time(t: np.ndarray, name: str) -> float:
     return dt
 
 
+def _numeric(frame, names: list[str]) -> np.ndarray:
+    """The columns ``names`` as floats, or DataError naming the column, the row and the text found there."""
+    import pandas as pd
+
+    for nm in names:
+        col = pd.to_numeric(frame[nm], errors="coerce")
+        bad = (col.isna() & frame[nm].notna()).to_numpy()
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise DataError(f"column {nm!r}: expected numbers, found {frame[nm].iloc[k]!r} in data row {k + 1}")
+    return frame[names].apply(pd.to_numeric).to_numpy(dtype=float)
+
+
+_RECORD_MAX = 366 * 86400.0  # [s] a longer record from a drive train's samples is a unit slip of dt (ms as s, …)
+
+
+def _check_dt(frame, dt: float) -> None:
+    """A given sample time against the record: a column named ``time`` must agree with it, and the record it
+    implies may not exceed a year."""
+    if not (np.isfinite(dt) and dt > 0):
+        raise DataError(f"dt: expected a positive finite sample time [s], found {dt}")
+    n = len(frame)
+    if "time" in [str(c) for c in frame.columns] and n >= 2:
+        t = _numeric(frame, ["time"])[:, 0]
+        dt_t = float(np.median(np.diff(t)))
+        if not abs(dt - dt_t) <= 1e-3 * abs(dt_t):
+            raise DataError(f"dt: expected the sample time of the record's 'time' column, {dt_t:.6g} s "
+                            f"({n} samples over {t[-1] - t[0]:.6g} s), found {dt:g} s")
+    if (n - 1) * dt > _RECORD_MAX:
+        raise DataError(f"dt: expected a sample time giving a record of at most a year ({n} samples), found "
+                        f"{dt:g} s, a record of {(n - 1) * dt:.3g} s")
+
+
 def from_frame(frame, input: Sequence[str] | str, output: Sequence[str] | str, dt: float | None = None,
                time: str | None = None, excitation: Sequence[str] | str | None = None,
                closed_loop: bool = False) -> IdData:
@@ -216,14 +249,16 @@ def from_frame(frame, input: Sequence[str] | str, output: Sequence[str] | str, d
     if dt is None and time is None:
         raise DataError("dt: expected a sample time [s] or a time column name, found neither")
     t0 = 0.0
-    if time is not None:
-        t = frame[time].to_numpy(dtype=float)
+    if time is None:
+        _check_dt(frame, float(dt))
+    else:
+        t = _numeric(frame, [time])[:, 0]
         dt_t = _check_time(t, f"time column {time!r}")
         if dt is not None and abs(dt - dt_t) > 1e-3 * dt_t:
             raise DataError(f"dt: given {dt} s but the time column {time!r} is sampled at {dt_t:.6g} s")
         dt, t0 = dt_t, float(t[0])
-    ux = frame[names_x].to_numpy(dtype=float) if names_x else None
-    return IdData(y=frame[names_out].to_numpy(dtype=float), u=frame[names_in].to_numpy(dtype=float),
+    ux = _numeric(frame, names_x) if names_x else None
+    return IdData(y=_numeric(frame, names_out), u=_numeric(frame, names_in),
                   dt=float(dt), input_names=tuple(names_in), output_names=tuple(names_out), ux=ux,
                   closed_loop=closed_loop, t0=t0)
 

@@ -44,9 +44,35 @@ __all__ = [
     "eta",
     "find_cp_max",
     "k_opt",
+    "BETZ_LIMIT",
+    "check_betz",
 ]
 
 Array = jax.Array
+
+BETZ_LIMIT = 16.0 / 27.0
+"""The largest power coefficient an ideal actuator disc extracts (Betz 1920) [-]."""
+
+
+def check_betz(cp_values: np.ndarray, tsr: np.ndarray, pitch: np.ndarray, source: str) -> None:
+    """Refuse a power coefficient above the Betz limit 16/27 anywhere on a (tsr × pitch) grid.
+
+    Parameters
+    ----------
+    cp_values : array, shape (n, m)  power coefficient [-] at ``tsr`` [-] × ``pitch`` [rad]
+    source : str  the table's origin, for the message
+
+    Raises
+    ------
+    ConfigError
+        Naming the field 'cp', the limit, the largest value found and where.
+    """
+    # 1e-9: rounding of a table written with a few digits at exactly 16/27 is not a physics error
+    if np.max(cp_values) > BETZ_LIMIT + 1e-9:
+        i, j = np.unravel_index(int(np.argmax(cp_values)), cp_values.shape)
+        raise ConfigError(f"{source}: field 'cp': expected a power coefficient at most the Betz limit 16/27 = "
+                          f"{BETZ_LIMIT:.4f} everywhere, found {cp_values[i, j]:.4g} at tsr={tsr[i]:g}, "
+                          f"pitch={np.rad2deg(pitch[j]):g} deg")
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -141,6 +167,7 @@ class CpTable:
                 raise ConfigError(f"{src}: field '{name[:2]}': expected finite values, found {v[i, j]} at "
                                   f"tsr={tsr[i]:g}, pitch={pitch[j]:g} rad")
             object.__setattr__(self, name, v)
+        check_betz(self.cp_values, tsr, pitch, src)
         # Padded copies used by the interpolant (computed once).
         object.__setattr__(self, "_cp_pad", jnp.asarray(_pad(_pad(self.cp_values, 0), 1)))
         ctv = self.ct_values if self.ct_values is not None else np.full_like(self.cp_values, np.nan)
@@ -255,6 +282,9 @@ class HeierCp:
             v = getattr(self, nm)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"{self.source}: field '{nm}': expected a positive number, found {v}")
+        # the fit's cp over λ in [0.5, 30] and β in [0, 30] deg (its maximum lies at small pitch) stays under Betz
+        lam, beta = np.meshgrid(np.linspace(0.5, 30.0, 600), np.deg2rad(np.arange(0.0, 31.0)), indexing="ij")
+        check_betz(np.asarray(self.cp(lam, beta)), lam[:, 0], beta[0], self.source)
 
     @property
     def has_pitch(self) -> bool:
@@ -299,9 +329,11 @@ def read_rosco_cp(path: str | Path) -> CpTable:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read cp table ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: expected a UTF-8 text cp table, found binary data (byte {exc.start})") from None
     blocks: dict[str, list[list[float]]] = {}
     key = None
     order = {"pitch": "pitch angle", "tsr": "tsr vector", "wind": "wind speed", "cp": "power coefficient",

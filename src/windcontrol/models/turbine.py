@@ -40,7 +40,9 @@ __all__ = ["Turbine", "TurbineParams", "load_turbine", "list_turbines", "Turbine
 # ------------------------------------------------------------------------------------------------------
 # Schema
 # ------------------------------------------------------------------------------------------------------
-def _q(dimension: str, positive: bool = False, nonneg: bool = False):
+def _q(dimension: str, positive: bool = False, nonneg: bool = False,
+       within: tuple[float, float, str] | None = None):
+    """A quantity of ``dimension`` in SI; ``within = (lo, hi, text)``: also lo <= x <= hi (``text`` says so)."""
     def conv(v: object) -> float:
         try:
             x = to_si(v, dimension)
@@ -52,9 +54,23 @@ def _q(dimension: str, positive: bool = False, nonneg: bool = False):
             raise ValueError(f"expected a positive value, found {v!r}")
         if nonneg and x < 0:
             raise ValueError(f"expected a non-negative value, found {v!r}")
+        if within is not None and not within[0] <= x <= within[1]:
+            raise ValueError(f"expected {within[2]}, found {v!r}")
         return x
 
     return Annotated[float, BeforeValidator(conv)]
+
+
+def _count(minimum: int, what: str, optional: bool = False):
+    """An integer count of at least ``minimum`` (``optional``: or None)."""
+    def conv(v: object) -> int | None:
+        if v is None and optional:
+            return None
+        if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
+            raise ValueError(f"expected {what} (an integer >= {minimum}), found {v!r}")
+        return v
+
+    return Annotated[int | None if optional else int, BeforeValidator(conv)]
 
 
 Length = _q("length", positive=True)
@@ -79,6 +95,10 @@ Emf = _q("emf_constant", positive=True)
 Resistance = _q("resistance", positive=True)
 Inductance = _q("inductance", positive=True)
 SlipStiff = _q("slip_stiffness", nonneg=True)
+# Physical bounds (issue 19): air between a hot high-altitude site and a cold sea-level one stays well within
+# 0.5-2 kg/m^3 (ISA: 0.74 at 5 km, 1.225 at sea level; 1.45 at -30 degC); a conversion efficiency lies in (0, 1].
+AirDensity = _q("density", positive=True, within=(0.5, 2.0, "an air density within 0.5-2 kg/m^3"))
+Efficiency = _q("dimensionless", positive=True, within=(0.0, 1.0, "an efficiency in (0, 1] (at most 100 %)"))
 
 
 class _Section(BaseModel):
@@ -87,9 +107,9 @@ class _Section(BaseModel):
 
 class RotorSection(_Section):
     radius: Length
-    n_blades: int = 3
+    n_blades: _count(1, "at least one blade") = 3
     hub_height: Length
-    rho: Density = 1.225
+    rho: AirDensity = 1.225
 
 
 class AeroSection(_Section):
@@ -125,12 +145,12 @@ class DrivetrainSection(_Section):
 
 class GeneratorSection(_Section):
     tau: Time = 0.02
-    efficiency: Ratio = 1.0
+    efficiency: Efficiency = 1.0
     slip_stiffness: SlipStiff = 0.0
     k_e: Emf | None = None
     R_g: Resistance | None = None
     L: Inductance | None = None
-    pole_pairs: int | None = None
+    pole_pairs: _count(1, "at least one pole pair", optional=True) = None
 
 
 class PitchSection(_Section):
@@ -139,6 +159,13 @@ class PitchSection(_Section):
     rate_max: AngSpeed = math.radians(8.0)
     min: Angle = 0.0
     max: Angle = math.radians(90.0)
+
+    @model_validator(mode="after")
+    def _range(self) -> PitchSection:
+        if not self.min < self.max:
+            raise ValueError(f"field 'min': expected a pitch minimum below the maximum {math.degrees(self.max):g} "
+                             f"deg, found {math.degrees(self.min):g} deg")
+        return self
 
 
 class TowerSection(_Section):
@@ -325,6 +352,33 @@ _PLANT_SPECS: dict[str, dict[str, Any]] = {
 }
 
 
+def _check_params(p: TurbineParams, source: str) -> None:
+    """The physical bounds of the file schema, again on the parameters themselves, so that every way of building
+    a :class:`Turbine` (a file, a built-in, an importer, :meth:`Turbine.with_params`) is checked. Traced (JAX)
+    values are skipped: only concrete numbers can be compared."""
+    def val(name: str) -> float | None:
+        v = getattr(p, name)
+        if isinstance(v, jax.core.Tracer) or getattr(v, "ndim", 0) != 0:
+            return None
+        return float(v)
+
+    checks = (("rho", lambda x: 0.5 <= x <= 2.0, "an air density within 0.5-2 kg/m^3"),
+              ("gen_efficiency", lambda x: 0.0 < x <= 1.0, "an efficiency in (0, 1]"),
+              ("radius", lambda x: x > 0, "a positive rotor radius [m]"),
+              ("J_t", lambda x: x > 0, "a positive inertia [kg m^2]"),
+              ("J_g", lambda x: x > 0, "a positive inertia [kg m^2]"),
+              ("K_s", lambda x: x > 0, "a positive stiffness [N m/rad]"),
+              ("gearbox_ratio", lambda x: x > 0, "a positive ratio [-]"))
+    for name, ok, text in checks:
+        x = val(name)
+        if x is not None and not (math.isfinite(x) and ok(x)):
+            raise ConfigError(f"{source}: parameter '{name}': expected {text}, found {x:g}")
+    lo, hi = val("pitch_min"), val("pitch_max")
+    if lo is not None and hi is not None and not lo < hi:
+        raise ConfigError(f"{source}: parameter 'pitch_min': expected below pitch_max = {math.degrees(hi):g} deg, "
+                          f"found {math.degrees(lo):g} deg")
+
+
 # ------------------------------------------------------------------------------------------------------
 # Turbine
 # ------------------------------------------------------------------------------------------------------
@@ -349,6 +403,9 @@ class Turbine:
     params: TurbineParams
     source: Path
     assumed: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        _check_params(self.params, str(self.source))
 
     @property
     def radius(self) -> float:

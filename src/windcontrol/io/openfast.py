@@ -1,0 +1,11 @@
+"""OpenFAST files in: linearisations, outputs, TurbSim and InflowWind winds, turbines from decks.
+
+Everything is read through the field's own reader library ``openfast_io`` (``FAST_linearization_reader``,
+``FAST_output_reader``, ``turbsim_file``, ``FAST_reader``) and turned into windcontrol objects.
+"""
+
+from __future__ import annotations
+
+from windcontrol.io.linearization import OpenFASTLinearization, azimuth_average, read_linearization
+
+__all__ = ["OpenFASTLinearization", "azimuth_average", "read_linearization"]

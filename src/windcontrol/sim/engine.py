@@ -542,6 +542,9 @@ def _prepare(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_pl
         if not hasattr(controller, attr):
             raise ConfigError(f"controller: expected the DiscreteController protocol (missing {attr!r}), "
                               f"found {type(controller).__name__}")
+    if getattr(controller, "stepping_only", False):
+        raise ConfigError(f"controller: expected a JAX-traceable controller for simulate/simulate_batch, found "
+                          f"{type(controller).__name__} (plain Python): run it with simulate_stepping or Stepper")
     try:
         hash(controller)
     except TypeError as exc:

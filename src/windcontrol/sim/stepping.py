@@ -209,7 +209,12 @@ def simulate_stepping(plant: Plant, controller: Any, wind: Any, *, duration: flo
                  actuators=actuators, log=log, decimation=decimation, seed=seed, metadata=metadata)
     params = controller.params if controller_params is None else controller_params
     cs = controller.init(params)
-    while not st.done:
-        cs, cmd = controller.step(params, cs, st.measure(), st.t)
-        st.apply(cmd)
+    finish = getattr(controller, "finish", None)  # e.g. a DISCON library's last call (status -1)
+    try:
+        while not st.done:
+            cs, cmd = controller.step(params, cs, st.measure(), st.t)
+            st.apply(cmd)
+    finally:
+        if finish is not None:
+            finish(params, cs)
     return st.result()

@@ -253,6 +253,10 @@ def simulate_cmd(
     = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object of summary statistics in SI "
                                                          "units instead of the table.")] = False,
+    supervisor: Annotated[bool, typer.Option(help="Run the baseline under the supervisor: normal shutdown above "
+                                                  "cut-out and below cut-in (with hysteresis for the restart), "
+                                                  "emergency shutdown on overspeed, acceleration, vibration.")]
+    = True,
 ) -> None:
     """Closed-loop simulation of a turbine (full 8-state plant) with the baseline controller.
 
@@ -274,6 +278,10 @@ def simulate_cmd(
     t = load_turbine(turbine, variant=variant)
     plant = t.plant("full")
     ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
+    if supervisor:
+        from windcontrol.control.supervisor import SupervisorSettings, supervised
+
+        ctrl = supervised(ctrl, SupervisorSettings.for_turbine(t))
     sensor = pulse_tachometer(tach_pulses, dt_ctrl, noise_std=speed_noise) if tach_pulses else Sensor(speed_noise)
     seed_list = [seed + i for i in range(seeds)]
     winds = [wind_from_spec(wind, mean, duration, dt, s, turbulence_class, turbine_class=turbine_class,
@@ -296,6 +304,10 @@ def simulate_cmd(
                                  chunk_size=min(seeds, 16), progress=lambda done, total: prog.update(task,
                                                                                                     completed=done),
                                  **kw)
+    if supervisor:
+        from windcontrol.control.supervisor import annotate_supervisor
+
+        res = annotate_supervisor(ctrl, res, approximate=True)
     if out is not None:
         res.to_parquet(out)
     if plot is not None:
@@ -305,6 +317,8 @@ def simulate_cmd(
     summ = res.summary()
     if as_json:
         obj = {**summ, "turbine": t.name, "wind": wind, "seeds": seed_list, "out": str(out) if out else None}
+        if supervisor:
+            obj["supervisor"] = res.metadata["supervisor"]
         if seeds > 1:
             obj["per_seed"] = [res.scenario(i).summary() for i in range(seeds)]
         _print_json(obj)
@@ -317,8 +331,21 @@ def simulate_cmd(
     for key, label, k, unit in _SUMMARY_ROWS:
         table.add_row(label, f"{summ[key] * k:.4g}", unit)
     console.print(table)
+    if supervisor:
+        _print_supervisor(res.metadata["supervisor"])
     if out is not None:
         console.print(f"Signals: [bold]{out}[/bold]")
+
+
+def _print_supervisor(meta: dict) -> None:
+    """One line per supervisor transition (of the first scenario of a batch) and the final mode."""
+    trans = meta["transitions"]
+    first = trans[0] if trans and isinstance(trans[0], list) else trans
+    final = meta["final_mode"] if isinstance(meta["final_mode"], str) else meta["final_mode"][0]
+    for x in first:
+        console.print(f"supervisor: {x['from']} → {x['to']} at {x['time']:.1f} s ({x['cause']})", markup=False)
+    console.print(f"supervisor: final mode {final}"
+                  + ("" if meta["exact"] else " (replayed at the log interval)"), markup=False)
 
 
 

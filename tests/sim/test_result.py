@@ -56,8 +56,9 @@ def test_plot(run, tmp_path):
     assert (tmp_path / "r.png").stat().st_size > 1000
 
 
-def test_cli_simulate_parquet_round_trip(tmp_path, nrel_plant, nrel_ctrl, nrel_act):
+def test_cli_simulate_parquet_round_trip(tmp_path, nrel5mw, nrel_plant, nrel_ctrl, nrel_act):
     from windcontrol.cli import app
+    from windcontrol.control.supervisor import SupervisorSettings, supervised
     from windcontrol.models.wind import wind_from_spec
     from windcontrol.sim import Sensor
 
@@ -75,9 +76,11 @@ def test_cli_simulate_parquet_round_trip(tmp_path, nrel_plant, nrel_ctrl, nrel_a
         back)
     # the same run through the library
     w = wind_from_spec("ntm", 12.0, 20.0, 0.01, 1, "B", rotor_diameter=126.0, hub_height=90.0)
-    ref = simulate(nrel_plant, nrel_ctrl, w, duration=20.0, dt_plant=0.01, seed=1, actuators=nrel_act,
+    # the CLI runs the baseline under the supervisor (issue 19: shutdown above cut-out) and adds its replayed mode
+    ref = simulate(nrel_plant, supervised(nrel_ctrl, SupervisorSettings.for_turbine(nrel5mw)), w, duration=20.0, dt_plant=0.01, seed=1, actuators=nrel_act,
                    sensors={"omega_g": Sensor(0.0)}, decimation=10)
-    assert back.names == ref.names
+    assert back.names == ref.names + ("supervisor_mode",)
+    assert back.metadata["supervisor"]["transitions"] == [] and np.all(back["supervisor_mode"] == 2)  # production
     for name in ref.names:
         assert_allclose(back[name], ref[name], rtol=1e-12, atol=1e-12 * np.max(np.abs(ref[name])), err_msg=name)
     assert (tmp_path / "run.png").exists()

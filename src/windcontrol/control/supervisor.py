@@ -4,23 +4,28 @@ as a controller component wrapping a production controller.
 Transitions (checked every controller sample, in this priority):
 
 * to **emergency shutdown** from start-up, production or normal shutdown: rotor overspeed (Ω > ``omega_overspeed``),
-  high rotor acceleration (|Ω̇| > ``accel_max``, Ω̇ from the low-passed speed) or vibration (|tower velocity| >
-  ``vibration_max``). Latched: no automatic restart.
+  high rotor acceleration (|Ω̇| > ``accel_max``, Ω̇ from the low-passed speed), vibration (|tower velocity| >
+  ``vibration_max``) or a failure (the optional ``fault`` measurement of :func:`supervised` above 0.5, e.g. a
+  grid-loss or e-stop flag). Latched: no automatic restart.
 * idling → **start-up**: averaged wind V̄ > cut-in + hysteresis and V̄ < cut-out − hysteresis (cause: wind above
   cut-in);
 * start-up → **production**: Ω > ``omega_cut_in`` (cause: rotor speed above cut-in);
 * start-up / production → **normal shutdown**: V̄ < cut-in (wind below cut-in) or V̄ > cut-out (wind above cut-out);
-* normal shutdown → **idling**: Ω < ``omega_idle`` (rotor slowed down).
+* normal shutdown → **idling**: Ω < ``omega_idle`` (rotor slowed down) or the measured pitch within
+  ``feather_tolerance`` of feather (blades feathered: the shutdown manoeuvre is complete; a feathered rotor may
+  keep turning slowly, and in a model whose cp table ends at a moderate pitch it keeps turning fast).
 
 V̄ is a first-order average of the anemometer (``wind`` measurement) over ``wind_window``. Commands: idling —
 pitch to feather at the normal rate, no torque; start-up — pitch to fine at the start-up rate, no torque;
 production — the wrapped controller's commands; normal shutdown — pitch to feather at the normal rate, torque of
-the wrapped controller (the generator helps braking); emergency — pitch to feather at the emergency rate, torque of
+the wrapped controller ramped down to zero at ``shutdown_torque_rate`` (the generator brakes while the pitch
+moves, then lets go); emergency — pitch to feather at the emergency rate, torque of
 the wrapped controller or zero (``emergency_torque``).
 
 The machine decides from the measurements alone, so :func:`supervisor_trace` replays it on a logged measurement
 history (``<name>_meas`` signals of a :class:`~windcontrol.sim.SimResult`) and lists every transition with its
-cause — the transition log of a closed-loop run, bit for bit.
+cause — the transition log of a closed-loop run, bit for bit when the run was logged at the controller rate
+(:func:`annotate_supervisor` adds the replayed ``supervisor_mode`` signal and the transitions to a result).
 """
 
 from __future__ import annotations
@@ -36,13 +41,13 @@ import numpy as np
 from windcontrol.errors import ConfigError
 
 __all__ = ["MODES", "CAUSES", "SupervisorSettings", "SupervisorState", "SupervisedController", "Transition",
-           "supervised", "supervisor_trace", "transitions_from_result"]
+           "supervised", "supervisor_trace", "transitions_from_result", "annotate_supervisor"]
 
 Array = jax.Array
 MODES = ("idling", "start-up", "power production", "normal shutdown", "emergency shutdown")
 IDLE, START, PROD, STOP, EMERG = range(5)
 CAUSES = ("", "wind above cut-in", "rotor speed above cut-in", "wind below cut-in", "wind above cut-out",
-          "overspeed", "high rotor acceleration", "vibration", "rotor slowed down")
+          "overspeed", "high rotor acceleration", "vibration", "rotor slowed down", "failure", "blades feathered")
 
 
 @dataclass(frozen=True)
@@ -57,6 +62,8 @@ class SupervisorSettings:
     vibration_max : emergency |tower-top velocity| [m/s];  accel_tau : filter of the speed derivative [s]
     pitch_fine, pitch_feather : [rad];  rate_startup, rate_normal, rate_emergency : pitch rates [rad/s]
     emergency_torque : "hold" (wrapped controller's torque) or "zero";  initial_mode : index into MODES
+    shutdown_torque_rate : ramp of the generator torque to zero in a normal shutdown [N m/s] (inf: at once)
+    feather_tolerance : measured pitch this close to feather ends a normal shutdown [rad]
     """
 
     wind_cut_in: float
@@ -76,10 +83,13 @@ class SupervisorSettings:
     rate_emergency: float = math.radians(8.0)
     emergency_torque: str = "hold"
     initial_mode: int = PROD
+    shutdown_torque_rate: float = math.inf
+    feather_tolerance: float = math.radians(1.0)
 
     def __post_init__(self) -> None:
         for name in ("wind_cut_in", "wind_cut_out", "omega_cut_in", "omega_overspeed", "wind_window", "accel_max",
-                     "vibration_max", "accel_tau", "rate_startup", "rate_normal", "rate_emergency"):
+                     "vibration_max", "accel_tau", "rate_startup", "rate_normal", "rate_emergency",
+                     "feather_tolerance"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"supervisor.{name}: expected a positive finite number, found {v!r}")
@@ -89,6 +99,9 @@ class SupervisorSettings:
         if not 0 <= self.omega_idle < self.omega_cut_in < self.omega_overspeed:
             raise ConfigError(f"supervisor.omega_*: expected 0 ≤ omega_idle < omega_cut_in < omega_overspeed, found "
                               f"{self.omega_idle:g}, {self.omega_cut_in:g}, {self.omega_overspeed:g} rad/s")
+        if not (isinstance(self.shutdown_torque_rate, int | float) and self.shutdown_torque_rate > 0):
+            raise ConfigError(f"supervisor.shutdown_torque_rate: expected a positive rate [N m/s] (inf: at once), "
+                              f"found {self.shutdown_torque_rate!r}")
         if self.emergency_torque not in ("hold", "zero"):
             raise ConfigError("supervisor.emergency_torque: expected 'hold' or 'zero', found "
                               f"{self.emergency_torque!r}")
@@ -96,14 +109,16 @@ class SupervisorSettings:
             raise ConfigError(f"supervisor.initial_mode: expected 0…4 ({MODES}), found {self.initial_mode!r}")
 
     @classmethod
-    def for_turbine(cls, turbine: Any, overspeed_factor: float = 1.2, initial_mode: int = PROD) -> SupervisorSettings:
+    def for_turbine(cls, turbine: Any, overspeed_factor: float = 1.2, initial_mode: int = PROD,
+                    shutdown_time: float = 5.0) -> SupervisorSettings:
         """Defaults from a turbine: cut-in/cut-out winds, start-up ends at the minimum rotor speed, idling below
-        half of it, overspeed at ``overspeed_factor`` × rated speed."""
+        half of it, overspeed at ``overspeed_factor`` × rated speed, a normal shutdown ramps rated torque to zero
+        in ``shutdown_time`` [s]."""
         op, tp = turbine.operation, turbine.params
         w_min = op.min_rotor_speed if op.min_rotor_speed > 0 else 0.5 * op.rated_rotor_speed
         return cls(op.wind_cut_in, op.wind_cut_out, w_min, 0.5 * w_min, overspeed_factor * op.rated_rotor_speed,
                    pitch_fine=tp.pitch_fine, pitch_feather=tp.pitch_max, rate_emergency=tp.pitch_rate_max,
-                   initial_mode=initial_mode)
+                   initial_mode=initial_mode, shutdown_torque_rate=turbine.rated_torque / shutdown_time)
 
 
 class SupervisorState(NamedTuple):
@@ -121,7 +136,8 @@ class SupervisorState(NamedTuple):
     inner: Any
 
 
-def _decide(s: SupervisorSettings, dt: float, st: SupervisorState, omega: Array, wind: Array, vib: Array):
+def _decide(s: SupervisorSettings, dt: float, st: SupervisorState, omega: Array, wind: Array, vib: Array,
+            fault: Array | float = 0.0, pitch: Array | float = 0.0):
     """New (mode, cause, wind_avg, omega_f, accel) from the measurements (pure; shared by the controller and the
     trace)."""
     first = st.started == 0
@@ -135,17 +151,19 @@ def _decide(s: SupervisorSettings, dt: float, st: SupervisorState, omega: Array,
     over = omega > s.omega_overspeed
     hi_acc = jnp.abs(acc) > s.accel_max
     vibr = jnp.abs(vib) > s.vibration_max
-    emerg = running & (over | hi_acc | vibr)
-    e_cause = jnp.where(over, 5, jnp.where(hi_acc, 6, 7))
+    failed = fault > 0.5
+    emerg = running & (over | hi_acc | vibr | failed)
+    e_cause = jnp.where(failed, 9, jnp.where(over, 5, jnp.where(hi_acc, 6, 7)))
     low, high = v_avg < s.wind_cut_in, v_avg > s.wind_cut_out
     go = (mode == IDLE) & (v_avg > s.wind_cut_in + s.hysteresis) & (v_avg < s.wind_cut_out - s.hysteresis)
     prod = (mode == START) & (omega > s.omega_cut_in)
     stop = ((mode == START) | (mode == PROD)) & (low | high)
-    idle = (mode == STOP) & (omega < s.omega_idle)
+    slow = omega < s.omega_idle
+    idle = (mode == STOP) & (slow | (pitch >= s.pitch_feather - s.feather_tolerance))
     new_mode = jnp.where(emerg, EMERG, jnp.where(stop, STOP, jnp.where(prod, PROD, jnp.where(
         go, START, jnp.where(idle, IDLE, mode)))))
     new_cause = jnp.where(emerg, e_cause, jnp.where(stop, jnp.where(low, 3, 4), jnp.where(prod, 2, jnp.where(
-        go, 1, jnp.where(idle, 8, 0)))))
+        go, 1, jnp.where(idle, jnp.where(slow, 8, 10), 0)))))
     changed = new_mode != mode
     cause = jnp.where(changed, new_cause, st.cause)
     return new_mode, cause, v_avg, w_f, acc
@@ -155,8 +173,8 @@ def _decide(s: SupervisorSettings, dt: float, st: SupervisorState, omega: Array,
 class SupervisedController:
     """A production controller under the supervisor (DiscreteController protocol). Build with :func:`supervised`.
 
-    Measurements: the inner controller's, then ``omega_g``, ``wind`` (anemometer) and ``tower_v`` (vibration);
-    commands: the inner controller's (``torque_gen_cmd``, ``pitch_cmd``).
+    Measurements: the inner controller's, then ``omega_g``, ``wind`` (anemometer), ``tower_v`` (vibration) and
+    ``pitch``, and the ``fault`` flag when one is named; commands: the inner controller's (``torque_gen_cmd``, ``pitch_cmd``).
     """
 
     inner: Any
@@ -164,6 +182,7 @@ class SupervisedController:
     measurement_names: tuple[str, ...]
     command_names: tuple[str, ...] = ("torque_gen_cmd", "pitch_cmd")
     _idx: tuple[int, ...] = field(default=(), repr=False)
+    fault: str | None = None
 
     @property
     def dt(self) -> float:
@@ -187,8 +206,10 @@ class SupervisedController:
         s, dt = self.settings, self.dt
         n_in = len(self.inner.measurement_names)
         omega, wind, vib = measurement[n_in], measurement[n_in + 1], measurement[n_in + 2]
+        pitch_m = measurement[n_in + 3]
+        fault = measurement[n_in + 4] if self.fault is not None else 0.0
         inner_state, cmd = self.inner.step(params, state.inner, measurement[:n_in], t)
-        mode, cause, v_avg, w_f, acc = _decide(s, dt, state, omega, wind, vib)
+        mode, cause, v_avg, w_f, acc = _decide(s, dt, state, omega, wind, vib, fault, pitch_m)
         i_q, i_b = self._idx
         q_in, b_in = cmd[i_q], cmd[i_b]
         first = state.started == 0
@@ -198,7 +219,9 @@ class SupervisedController:
         b_sup = b_prev + jnp.clip(target - b_prev, -rate * dt, rate * dt)
         pitch = jnp.where(mode == PROD, b_in, b_sup)
         q_emerg = q_in if s.emergency_torque == "hold" else 0.0 * q_in
-        torque = jnp.where(mode == PROD, q_in, jnp.where(mode == STOP, q_in, jnp.where(mode == EMERG, q_emerg, 0.0)))
+        q_prev = jnp.where(first, q_in, state.torque_cmd)
+        q_stop = jnp.minimum(jnp.maximum(q_prev - s.shutdown_torque_rate * dt, 0.0), q_in)
+        torque = jnp.where(mode == PROD, q_in, jnp.where(mode == STOP, q_stop, jnp.where(mode == EMERG, q_emerg, 0.0)))
         out = cmd.at[i_q].set(torque).at[i_b].set(pitch)
         new = SupervisorState(mode, cause, v_avg, w_f, acc, pitch, torque, jnp.ones((), dtype=jnp.float64),
                               inner_state)
@@ -220,8 +243,11 @@ class SupervisedController:
         return x0, u0
 
 
-def supervised(inner: Any, settings: SupervisorSettings) -> SupervisedController:
+def supervised(inner: Any, settings: SupervisorSettings, fault: str | None = None) -> SupervisedController:
     """Wrap a production controller (commands ``torque_gen_cmd`` and ``pitch_cmd``) with the supervisor.
+
+    ``fault`` names an extra measurement (a plant output, e.g. a grid-loss flag) whose value above 0.5 trips the
+    emergency shutdown with the cause "failure"; None: no failure input.
 
     Raises
     ------
@@ -231,8 +257,9 @@ def supervised(inner: Any, settings: SupervisorSettings) -> SupervisedController
     for c in ("torque_gen_cmd", "pitch_cmd"):
         if c not in cmds:
             raise ConfigError(f"inner.command_names: expected 'torque_gen_cmd' and 'pitch_cmd', found {list(cmds)}")
-    meas = tuple(inner.measurement_names) + ("omega_g", "wind", "tower_v")
-    return SupervisedController(inner, settings, meas, cmds, (cmds.index("torque_gen_cmd"), cmds.index("pitch_cmd")))
+    meas = tuple(inner.measurement_names) + ("omega_g", "wind", "tower_v", "pitch") + ((fault,) if fault else ())
+    return SupervisedController(inner, settings, meas, cmds, (cmds.index("torque_gen_cmd"), cmds.index("pitch_cmd")),
+                                fault)
 
 
 @dataclass(frozen=True)
@@ -246,14 +273,15 @@ class Transition:
 
 
 def supervisor_trace(settings: SupervisorSettings, dt: float, omega: Any, wind: Any,
-                     vibration: Any = None) -> tuple[np.ndarray, list[Transition]]:
+                     vibration: Any = None, fault: Any = None, pitch: Any = None) -> tuple[np.ndarray, list[Transition]]:
     """Replay the state machine on measurement histories at the controller rate.
 
     Parameters
     ----------
     settings : SupervisorSettings;  dt : controller sample time [s]
     omega : (n,) measured rotor/generator speed [rad/s];  wind : (n,) anemometer wind [m/s]
-    vibration : (n,) tower-top velocity [m/s] (default zeros)
+    vibration : (n,) tower-top velocity [m/s] (default zeros);  fault : (n,) failure flag [-] (default zeros)
+    pitch : (n,) measured blade pitch [rad] (default zeros: a normal shutdown then ends on speed alone)
 
     Returns
     -------
@@ -262,18 +290,21 @@ def supervisor_trace(settings: SupervisorSettings, dt: float, omega: Any, wind: 
     om = np.asarray(omega, float).reshape(-1)
     wv = np.asarray(wind, float).reshape(-1)
     vb = np.zeros_like(om) if vibration is None else np.asarray(vibration, float).reshape(-1)
-    if not (om.shape == wv.shape == vb.shape) or om.size == 0:
-        raise ConfigError(f"omega, wind, vibration: expected 1-D histories of one length, found {om.shape}, "
-                          f"{wv.shape}, {vb.shape}")
+    fl = np.zeros_like(om) if fault is None else np.asarray(fault, float).reshape(-1)
+    pt = np.zeros_like(om) if pitch is None else np.asarray(pitch, float).reshape(-1)
+    if not (om.shape == wv.shape == vb.shape == fl.shape == pt.shape) or om.size == 0:
+        raise ConfigError(f"omega, wind, vibration, fault, pitch: expected 1-D histories of one length, found "
+                          f"{om.shape}, {wv.shape}, {vb.shape}, {fl.shape}, {pt.shape}")
     z = jnp.zeros((), dtype=jnp.float64)
     st0 = SupervisorState(jnp.asarray(settings.initial_mode), jnp.asarray(0), z, z, z, z, z, z, None)
 
     def body(st, y):
-        mode, cause, v_avg, w_f, acc = _decide(settings, dt, st, y[0], y[1], y[2])
+        mode, cause, v_avg, w_f, acc = _decide(settings, dt, st, y[0], y[1], y[2], y[3], y[4])
         return st._replace(mode=mode, cause=cause, wind_avg=v_avg, omega_f=w_f, accel=acc, started=z + 1), \
             (mode, cause)
 
-    _, (modes, causes) = jax.lax.scan(body, st0, jnp.stack([jnp.asarray(om), jnp.asarray(wv), jnp.asarray(vb)], 1))
+    _, (modes, causes) = jax.lax.scan(body, st0, jnp.stack([jnp.asarray(om), jnp.asarray(wv), jnp.asarray(vb),
+                                                               jnp.asarray(fl), jnp.asarray(pt)], 1))
     modes, causes = np.asarray(modes), np.asarray(causes)
     out = []
     prev = settings.initial_mode
@@ -283,20 +314,73 @@ def supervisor_trace(settings: SupervisorSettings, dt: float, omega: Any, wind: 
     return modes, out
 
 
-def transitions_from_result(ctrl: SupervisedController, result: Any) -> tuple[np.ndarray, list[Transition]]:
-    """The transitions of a closed-loop run of ``ctrl``, from its logged ``omega_g_meas``, ``wind_meas`` and
-    ``tower_v_meas`` signals (log them at the controller rate: ``decimation`` = controller dt / plant dt).
+def _replay_grid(ctrl: SupervisedController, result: Any, approximate: bool) -> tuple[slice, float, bool]:
+    """Rows of the log to replay and their spacing [s]: every controller sample when logged at or faster than the
+    controller rate (exact), else every log sample at the log interval (``approximate`` only)."""
+    t = np.asarray(result.time)
+    if t.size < 2:
+        return slice(None), ctrl.dt, True
+    dt_log = float(t[1] - t[0])
+    r = ctrl.dt / dt_log
+    if abs(r - round(r)) < 1e-9 and round(r) >= 1:
+        return slice(None, None, round(r)), ctrl.dt, True
+    if not approximate:
+        raise ConfigError(f"result: expected signals logged every controller sample ({ctrl.dt:g} s) or faster by an "
+                          f"integer factor, found {dt_log:g} s (pass approximate=True to replay at the log interval)")
+    return slice(None), dt_log, False
+
+
+def _meas_names(ctrl: SupervisedController) -> dict[str, str]:
+    """Argument of :func:`supervisor_trace` → logged signal."""
+    names = {"omega": "omega_g_meas", "wind": "wind_meas", "vibration": "tower_v_meas", "pitch": "pitch_meas"}
+    return names | ({"fault": f"{ctrl.fault}_meas"} if ctrl.fault else {})
+
+
+def transitions_from_result(ctrl: SupervisedController, result: Any,
+                            approximate: bool = False) -> tuple[np.ndarray, list[Transition]]:
+    """The transitions of a closed-loop run of ``ctrl``, from its logged ``omega_g_meas``, ``wind_meas``,
+    ``tower_v_meas`` and ``pitch_meas`` signals (and ``<fault>_meas``). Exact when logged at the controller rate or an integer
+    multiple of it (the replay takes every controller sample); ``approximate=True`` replays a slower log at its own
+    interval (the averages and the speed-derivative filter then run at that interval: transitions may move by
+    about one log interval).
+
+    Returns
+    -------
+    (modes at the replayed samples, transitions)
 
     Raises
     ------
-    ConfigError   the measurement signals were not logged or not at the controller rate
+    ConfigError   the measurement signals were not logged, or not at the controller rate (and not approximate)
     """
-    names = ("omega_g_meas", "wind_meas", "tower_v_meas")
-    for n in names:
+    for n in _meas_names(ctrl).values():
         if n not in result.signals:
             raise ConfigError(f"result: expected the logged measurement {n!r} (log it), found {list(result.signals)}")
-    t = np.asarray(result.time)
-    if t.size > 1 and abs((t[1] - t[0]) - ctrl.dt) > 1e-9:
-        raise ConfigError(f"result: expected signals logged every controller sample ({ctrl.dt:g} s), found "
-                          f"{t[1] - t[0]:g} s")
-    return supervisor_trace(ctrl.settings, ctrl.dt, *(result[n] for n in names))
+    rows, dt, _ = _replay_grid(ctrl, result, approximate)
+    return supervisor_trace(ctrl.settings, dt, **{k: np.asarray(result[n])[rows] for k, n in _meas_names(ctrl).items()})
+
+
+def annotate_supervisor(ctrl: SupervisedController, result: Any, approximate: bool = True) -> Any:
+    """A copy of a closed-loop result of ``ctrl`` with the replayed ``supervisor_mode`` signal (index into
+    :data:`MODES`, on the log's time grid) and ``metadata["supervisor"]``: the transitions (time [s], from, to,
+    cause), per scenario for a batch, the final mode and whether the replay is exact (see
+    :func:`transitions_from_result`)."""
+    rows, dt, exact = _replay_grid(ctrl, result, approximate)
+    n = np.asarray(result.time).size
+    step = rows.step or 1
+
+    def one(res: Any) -> tuple[np.ndarray, list[dict[str, Any]]]:
+        modes, tr = transitions_from_result(ctrl, res, approximate)
+        full = np.repeat(modes, step)[:n]
+        return full, [{"time": x.time, "from": x.from_mode, "to": x.to_mode, "cause": x.cause} for x in tr]
+
+    if result.batch_size is None:
+        mode, trans = one(result)
+        meta = {"transitions": trans, "final_mode": MODES[int(mode[-1])], "exact": exact}
+    else:
+        per = [one(result.scenario(i)) for i in range(result.batch_size)]
+        mode = np.stack([m for m, _ in per])
+        meta = {"transitions": [t for _, t in per], "final_mode": [MODES[int(m[-1])] for m, _ in per],
+                "exact": exact}
+    signals = {**result.signals, "supervisor_mode": mode.astype(float)}
+    units = {**result.units, "supervisor_mode": "-"}
+    return type(result)(result.time, signals, units, {**result.metadata, "supervisor": meta})

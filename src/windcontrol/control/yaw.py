@@ -4,7 +4,9 @@ The nacelle is a small plant of its own (:func:`yaw_plant`: state yaw angle ψ, 
 wind direction and wind speed), so the yaw controller runs in :func:`windcontrol.sim.simulate` like any controller.
 
 Logic of :class:`YawController` every sample: the yaw error e = wrap(direction − ψ) is averaged by a first-order
-filter over ``window`` (tens of seconds, to reduce the duty cycle); the region is 3 when the averaged wind exceeds
+filter over ``window`` (tens of seconds, to reduce the duty cycle), and so is the anemometer wind. Below cut-in
+(averaged wind V̄ < ``wind_cut_in``) the source's rule is "no action": no realignment starts, and one in progress
+stops with the brake engaged (cause "wind below cut-in"). Above cut-in the region is 3 when V̄ exceeds
 ``wind_rated``. With the brake engaged the nacelle realigns when |ē| exceeds ``threshold_region2`` (≈ 15°) or
 ``threshold_region3`` (≈ 8°): the brake is released and the nacelle turns at the low rate ``yaw_rate`` towards the
 *instantaneous-average* error until |ē| < ``brake_threshold`` (a fraction of a degree), when the brake engages
@@ -56,30 +58,41 @@ class YawSettings:
     Parameters
     ----------
     wind_rated : wind above which region 3 applies [m/s];  window : averaging time of error and wind [s]
+    wind_cut_in : averaged wind below which the yaw takes no action [m/s] (the turbine's cut-in)
     threshold_region2, threshold_region3 : realignment thresholds [rad];  brake_threshold : [rad]
     yaw_rate : realignment rate [rad/s]
     """
 
     wind_rated: float
+    wind_cut_in: float
     window: float = 30.0
     threshold_region2: float = math.radians(15.0)
     threshold_region3: float = math.radians(8.0)
     brake_threshold: float = math.radians(0.5)
     yaw_rate: float = math.radians(0.3)
 
+    @classmethod
+    def for_turbine(cls, turbine: Any, window: float = 30.0) -> YawSettings:
+        """Defaults from a turbine: its rated and cut-in winds, the source's typical thresholds (15°, 8°, 0.5°)."""
+        op = turbine.operation
+        return cls(wind_rated=float(op.wind_rated), wind_cut_in=float(op.wind_cut_in), window=window)
+
     def __post_init__(self) -> None:
-        for name in ("wind_rated", "window", "threshold_region2", "threshold_region3", "brake_threshold", "yaw_rate"):
+        for name in ("wind_rated", "wind_cut_in", "window", "threshold_region2", "threshold_region3", "brake_threshold", "yaw_rate"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"yaw.{name}: expected a positive finite number, found {v!r}")
+        if not self.wind_cut_in < self.wind_rated:
+            raise ConfigError(f"yaw.wind_cut_in: expected below wind_rated = {self.wind_rated:g} m/s, found "
+                              f"{self.wind_cut_in:g} m/s")
         if not self.brake_threshold < min(self.threshold_region2, self.threshold_region3):
             raise ConfigError(f"yaw.brake_threshold: expected below both realignment thresholds, found "
                               f"{math.degrees(self.brake_threshold):g}°")
 
 
 class YawState(NamedTuple):
-    """Averaged error [rad], averaged wind [m/s], moving flag, cause code of the last start (0 none, 1 region 2,
-    2 region 3), started flag."""
+    """Averaged error [rad], averaged wind [m/s], moving flag, cause code of the last start or stop (0 none,
+    1 region 2, 2 region 3, 3 stopped below cut-in), started flag."""
 
     err_avg: Array
     wind_avg: Array
@@ -94,11 +107,13 @@ def _yaw_logic(s: YawSettings, dt: float, st: YawState, err: Array, wind: Array)
     e_avg = jnp.where(first, err, st.err_avg + (1 - a) * wrap_angle(err - st.err_avg))
     v_avg = jnp.where(first, wind, a * st.wind_avg + (1 - a) * wind)
     region3 = v_avg > s.wind_rated
+    calm = v_avg < s.wind_cut_in  # below cut-in: no action
     thr = jnp.where(region3, s.threshold_region3, s.threshold_region2)
-    start = (st.moving == 0) & (jnp.abs(e_avg) > thr)
-    stop = (st.moving == 1) & (jnp.abs(e_avg) < s.brake_threshold)
+    start = (st.moving == 0) & (jnp.abs(e_avg) > thr) & ~calm
+    halt = (st.moving == 1) & calm
+    stop = (st.moving == 1) & (jnp.abs(e_avg) < s.brake_threshold) | halt
     moving = jnp.where(start, 1, jnp.where(stop, 0, st.moving))
-    cause = jnp.where(start, jnp.where(region3, 2, 1), st.cause)
+    cause = jnp.where(start, jnp.where(region3, 2, 1), jnp.where(halt, 3, st.cause))
     # turning shifts the error: the average follows the nacelle (the error it will see) to stop in time
     rate = jnp.where(moving == 1, s.yaw_rate * jnp.sign(e_avg), 0.0)
     e_avg = e_avg - rate * dt
@@ -165,6 +180,9 @@ def yaw_trace(controller: YawController, yaw_error: Any, wind: Any) -> tuple[np.
     for k in np.flatnonzero(np.diff(np.concatenate([[prev], mv])) != 0):
         if mv[k] == 1:
             events.append(YawEvent(float(k * dt), "release brake, realign", names[int(cause[k])], float(eav[k])))
+        elif int(cause[k]) == 3:
+            events.append(YawEvent(float(k * dt), "engage brake",
+                                   f"averaged wind below cut-in {s.wind_cut_in:g} m/s (no action)", float(eav[k])))
         else:
             events.append(YawEvent(float(k * dt), "engage brake",
                                    f"averaged error below {math.degrees(s.brake_threshold):g}°", float(eav[k])))

@@ -86,3 +86,26 @@ def test_bad_settings():
         _settings(hysteresis=12.0)
     with pytest.raises(ConfigError, match=r"omega_idle < omega_cut_in < omega_overspeed"):
         _settings(omega_overspeed=0.5)
+
+
+def test_cut_out_hysteresis_feathered_idle_and_failure():
+    """Above cut-out a normal shutdown; it ends when the measured pitch is feathered (the rotor may keep turning);
+    the restart waits for V̄ < cut-out − hysteresis (24 m/s): 24.5 m/s is not enough, 22 m/s is; a fault flag
+    trips the emergency shutdown with the cause "failure"."""
+    wind = _seg([(20.0, 30), (28.0, 60), (24.5, 120), (22.0, 60), (22.0, 30)])
+    omega = np.full(wind.size, 1.0)  # turning all along: only the pitch can end the shutdown
+    pitch = _seg([(0.3, 45), (math.radians(89.5), 195), (0.3, 60)])
+    fault = _seg([(0.0, 280), (1.0, 20)])
+    _, tr = supervisor_trace(_settings(initial_mode=2), DT, omega, wind, pitch=pitch, fault=fault)
+    assert [(t.from_mode, t.to_mode, t.cause) for t in tr] == [
+        ("power production", "normal shutdown", "wind above cut-out"),
+        ("normal shutdown", "idling", "blades feathered"),
+        ("idling", "start-up", "wind above cut-in"),
+        ("start-up", "power production", "rotor speed above cut-in"),
+        ("power production", "emergency shutdown", "failure")]
+    # V̄ (10 s filter) from 20 to 28 m/s passes 25 at 30 + 10 ln(8/3) ≈ 39.8 s; from 24.5 down to 22 it passes
+    # 24 at 210 + 10 ln(2.5/2) ≈ 212.2 s (V̄ has settled at 24.5 by then: 120 s ≫ 10 s); ±2 samples of 0.1 s
+    assert tr[0].time == pytest.approx(30 + 10 * math.log(8 / 3), abs=2 * DT)
+    assert tr[1].time == pytest.approx(45.0, abs=DT)
+    assert tr[2].time == pytest.approx(210 + 10 * math.log(2.5 / 2), abs=2 * DT)
+    assert tr[4].time == pytest.approx(280.0, abs=DT)

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 
 from windcontrol.errors import ConfigError
 
-__all__ = ["Plant", "rk4_step"]
+__all__ = ["INTEGRATORS", "Plant", "heun", "integrate_step", "rk4", "rk4_step"]
 
 Array = jax.Array
 
@@ -116,6 +116,50 @@ def _plant_unflatten(aux, children):
 jax.tree_util.register_pytree_node(Plant, _plant_flatten, _plant_unflatten)
 
 
+def rk4(f: Callable[[float, Any], Any], x: Any, dt: float) -> Any:
+    """One classical fourth-order Runge–Kutta step — THE integrator of the package (every fixed-step integration
+    goes through :func:`integrate_step`).
+
+    Parameters
+    ----------
+    f : callable ``(c, x) -> dx/dt``
+        Right-hand side at the stage node ``c`` ∈ {0, 0.5, 1} (a Python float: the fraction of the step, so a
+        disturbance or time can be taken at the start, midpoint or end of the step) [state units / s].
+    x : array or pytree of arrays
+        State at the start of the step [state units].
+    dt : float
+        Step [s].
+    """
+    tm = jax.tree_util.tree_map
+    h2 = 0.5 * dt
+    k1 = f(0.0, x)
+    k2 = f(0.5, tm(lambda a, k: a + h2 * k, x, k1))
+    k3 = f(0.5, tm(lambda a, k: a + h2 * k, x, k2))
+    k4 = f(1.0, tm(lambda a, k: a + dt * k, x, k3))
+    return tm(lambda a, b1, b2, b3, b4: a + (dt / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4), x, k1, k2, k3, k4)
+
+
+def heun(f: Callable[[float, Any], Any], x: Any, dt: float) -> Any:
+    """One step of Heun's second-order method (explicit trapezoid), same calling convention as :func:`rk4`."""
+    tm = jax.tree_util.tree_map
+    k1 = f(0.0, x)
+    k2 = f(1.0, tm(lambda a, k: a + dt * k, x, k1))
+    return tm(lambda a, b1, b2: a + (0.5 * dt) * (b1 + b2), x, k1, k2)
+
+
+INTEGRATORS: dict[str, Callable[[Callable[[float, Any], Any], Any, float], Any]] = {"rk4": rk4, "heun": heun}
+"""The fixed-step schemes by name (``"rk4"`` is the default everywhere)."""
+
+
+def integrate_step(f: Callable[[float, Any], Any], x: Any, dt: float, scheme: str = "rk4") -> Any:
+    """One fixed step of ``scheme`` (a key of :data:`INTEGRATORS`) for ``dx/dt = f(c, x)`` (see :func:`rk4`)."""
+    try:
+        step = INTEGRATORS[scheme]
+    except KeyError:
+        raise ConfigError(f"scheme: expected one of {sorted(INTEGRATORS)}, found {scheme!r}") from None
+    return step(f, x, dt)
+
+
 def rk4_step(plant: Plant, x: Array, u: Array, d: Array, dt: float) -> Array:
     """One classical fourth-order Runge–Kutta step with ``u`` and ``d`` held over the step.
 
@@ -129,12 +173,7 @@ def rk4_step(plant: Plant, x: Array, u: Array, d: Array, dt: float) -> Array:
     dt : float
         Step [s].
     """
-    f = plant.derivatives
-    k1 = f(x, u, d)
-    k2 = f(x + 0.5 * dt * k1, u, d)
-    k3 = f(x + 0.5 * dt * k2, u, d)
-    k4 = f(x + dt * k3, u, d)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return rk4(lambda c, xc: plant.derivatives(xc, u, d), x, dt)
 
 
 def as_vector(v: Any, n: int, field_name: str) -> Array:

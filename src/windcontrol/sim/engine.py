@@ -30,7 +30,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from types import SimpleNamespace
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -38,38 +38,28 @@ import numpy as np
 
 from windcontrol.errors import ConfigError, DataError, SimulationError
 from windcontrol.models.plant import Plant
+from windcontrol.sim.core import (
+    LoopInputs,
+    LoopOutput,
+    LoopSpec,
+    make_spec,
+    rk4_step_interp,
+    run_loop,
+    signal_table,
+    split_log,
+)
 from windcontrol.sim.result import SimResult
-from windcontrol.sim.sensors import Sensor, SensorSet, measure
+from windcontrol.sim.sensors import Sensor, SensorSet
 
 __all__ = ["ActuatorLimits", "OpenLoop", "simulate", "simulate_batch", "signal_names", "rk4_step_interp",
            "wind_samples"]
 
 Array = jax.Array
-_UNROLL = 1
 
 
 # ------------------------------------------------------------------------------------------------------
 # Pieces
 # ------------------------------------------------------------------------------------------------------
-def rk4_step_interp(f: Callable, x: Array, u: Array, d0: Array, d1: Array, dt: float, params: Any) -> Array:
-    """One RK4 step with ``u`` held and the disturbance linear from ``d0`` (start) to ``d1`` (end).
-
-    Parameters
-    ----------
-    f : callable ``(x, u, d, params) -> dx/dt``
-    x : state at the start [state units];  u : inputs [input units]
-    d0, d1 : disturbances at the start and the end of the step [disturbance units]
-    dt : step [s];  params : plant parameter pytree
-    """
-    dm = 0.5 * (d0 + d1)
-    h2 = 0.5 * dt
-    k1 = f(x, u, d0, params)
-    k2 = f(x + h2 * k1, u, dm, params)
-    k3 = f(x + h2 * k2, u, dm, params)
-    k4 = f(x + dt * k3, u, d1, params)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
 @dataclass(frozen=True)
 class ActuatorLimits:
     """Saturation and rate limits applied to each controller command before it reaches the plant.
@@ -154,213 +144,23 @@ class OpenLoop:
 def signal_names(plant: Plant, measurement_names: Sequence[str] = ()) -> tuple[list[str], list[str]]:
     """Names and units of every signal that :func:`simulate` can log for ``plant`` (outputs, states that are not
     outputs, inputs, disturbances, then ``<name>_meas`` for each measurement)."""
-    extra = [i for i, n in enumerate(plant.state_names) if n not in plant.output_names]
-    names = (list(plant.output_names) + [plant.state_names[i] for i in extra] + list(plant.input_names)
-             + list(plant.disturbance_names))
-    units = (_units(plant.output_units, plant.n_outputs) + [_units(plant.state_units, plant.n_states)[i] for i in extra]
-             + _units(plant.input_units, plant.n_inputs) + _units(plant.disturbance_units, plant.n_disturbances))
-    pos = {n: i for i, n in enumerate(names)}
-    for m in measurement_names:
-        names.append(f"{m}_meas")
-        units.append(units[pos[m]] if m in pos else "")
-    return names, units
+    return signal_table(plant, measurement_names)
 
 
-def _units(u: tuple[str, ...], n: int) -> list[str]:
-    return list(u) if len(u) == n else [""] * n
+_Static = LoopSpec     # the engine's historical names of the core's structure and arrays
+_Dyn = LoopInputs
 
 
-# ------------------------------------------------------------------------------------------------------
-# Static structure (hashable: keys the compile cache) and dynamic arguments (arrays: vmappable)
-# ------------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class _Static:
-    f: Callable
-    h: Callable
-    n_u: int
-    n_d: int
-    controller: Any
-    n_ctrl: int
-    M: int
-    r: int  # log points per controller step (decimation < M)
-    q: int  # controller steps per log point (decimation >= M)
-    dt_plant: float
-    dt_ctrl: float
-    meas_idx: tuple[tuple[str, int], ...]
-    cmd_idx: tuple[int, ...]
-    log_idx: tuple[tuple[str, int], ...]
-    log_meas: bool
-    sensors: tuple
-    actuators: bool
-    check_finite: bool = False
-
-
-class _Dyn(NamedTuple):
-    plant_params: Any
-    ctrl_params: Any
-    x0: Array
-    u0: Array
-    wind: Array  # (n_steps + 1, n_d)
-    key: Array
-    std: Array
-    res: Array
-    lo: Array
-    hi: Array
-    rate: Array
-
-
-def _sources(plant: Plant, names: Sequence[str]) -> tuple[tuple[str, int], ...]:
-    """Where each signal comes from: ``("x", i)`` a state (preferred when an output has a state's name, so no output
-    function has to run), ``("y", i)`` an output, ``("u", i)`` an input, ``("d", i)`` a disturbance."""
-    out = []
-    for n in names:
-        if n in plant.state_names:
-            out.append(("x", plant.state_names.index(n)))
-        elif n in plant.output_names:
-            out.append(("y", plant.output_names.index(n)))
-        elif n in plant.input_names:
-            out.append(("u", plant.input_names.index(n)))
-        else:
-            out.append(("d", plant.disturbance_names.index(n)))
-    if any(k == "y" for k, _ in out):  # the output function runs anyway: take every output from it (contiguous)
-        out = [("y", plant.output_names.index(n)) if n in plant.output_names else ki for n, ki in zip(names, out,
-                                                                                                       strict=True)]
-    return tuple(out)
-
-
-def _pick(S: _Static, src: tuple[tuple[str, int], ...], x: Array, u: Array, d: Array, p: Any) -> Array:
-    """The signals ``src`` (see :func:`_sources`) as a vector; the output function runs only if one is needed."""
-    if not src:
-        return jnp.zeros((0,))
-    y = S.h(x, u, d, p) if any(k == "y" for k, _ in src) else None
-    vec = {"x": x, "y": y, "u": u, "d": d}
-    parts, run = [], []
-    for k, i in src:  # contiguous runs become slices (one op each instead of one per signal)
-        if run and run[-1][0] == k and run[-1][2] == i:
-            run[-1][2] = i + 1
-        else:
-            run.append([k, i, i + 1])
-    parts = [vec[k][a:b] for k, a, b in run]
-    return parts[0] if len(parts) == 1 else jnp.concatenate(parts)
-
-
-def _measure(S: _Static, dyn: _Dyn, x: Array, u: Array, d: Array, z: Array | None,
-             buf: Array | None) -> tuple[Array, Array | None]:
-    y = _pick(S, S.meas_idx, x, u, d, dyn.plant_params)
-    return measure(S.sensors, dyn.std, dyn.res, y, z, buf)
-
-
-def _actuate(S: _Static, dyn: _Dyn, u: Array, cmd: Array) -> Array:
-    """Saturate and rate-limit the command and place it into the plant input vector (no scatter: static
-    positions, which keeps the batched loop lean)."""
-    cmd = jnp.asarray(cmd, dtype=jnp.float64).reshape(len(S.cmd_idx))
-    if S.cmd_idx == tuple(range(S.n_u)):
-        prev = u
-    else:
-        prev = jnp.stack([u[i] for i in S.cmd_idx])
-    if S.actuators:
-        step = dyn.rate * S.dt_ctrl
-        cmd = jnp.clip(prev + jnp.clip(cmd - prev, -step, step), dyn.lo, dyn.hi)
-    if S.cmd_idx == tuple(range(S.n_u)):
-        return cmd
-    pos = {i: j for j, i in enumerate(S.cmd_idx)}
-    return jnp.stack([cmd[pos[i]] if i in pos else u[i] for i in range(S.n_u)])
-
-
-def _advance(S: _Static, p: Any, x: Array, u: Array, d0k: Array, d1k: Array,
-             want_log: bool = True) -> tuple[Array, Array]:
-    """Integrate one controller period (M plant steps) with ``u`` held; logs (r, n_log) at block starts (an empty
-    log when ``want_log`` is false: controller steps between log points compute no outputs)."""
-    L = S.M // S.r
-    src = S.log_idx if want_log else ()
-
-    def sub(xc, ab):
-        return rk4_step_interp(S.f, xc, u, ab[0], ab[1], S.dt_plant, p), None
-
-    def block(xc, ab):
-        a, b = ab
-        log = _pick(S, src, xc, u, a[0], p)
-        if L == 1:
-            xc = sub(xc, (a[0], b[0]))[0]
-        else:
-            xc = jax.lax.scan(sub, xc, (a, b))[0]
-        return xc, log
-
-    d0b = d0k.reshape(S.r, L, S.n_d)
-    d1b = d1k.reshape(S.r, L, S.n_d)
-    if S.r == 1:
-        x, log = block(x, (d0b[0], d1b[0]))
-        return x, log[None]
-    return jax.lax.scan(block, x, (d0b, d1b))
-
-
-def _ctrl_step(S: _Static, dyn: _Dyn, carry, xs, want_log: bool = True):
-    x, u, cs, buf, bad_k, bad_i = carry
-    k, d0k, d1k, zk = xs
-    meas, buf = _measure(S, dyn, x, u, d0k[0], zk, buf)
-    cs, cmd = S.controller.step(dyn.ctrl_params, cs, meas, k * S.dt_ctrl)
-    u = _actuate(S, dyn, u, cmd)
-    x, logs = _advance(S, dyn.plant_params, x, u, d0k, d1k, want_log)
-    if S.check_finite:  # only on the re-run that locates a divergence (a NaN/inf state never becomes finite)
-        finite = jnp.isfinite(x)
-        newly = (bad_k < 0) & ~jnp.all(finite)
-        bad_k = jnp.where(newly, k, bad_k)
-        bad_i = jnp.where(newly, jnp.argmin(finite), bad_i)
-    return (x, u, cs, buf, bad_k, bad_i), (logs, meas)
-
-
-def _noise(key: Array, n: int, m: int) -> Array:
-    """Standard-normal sensor draws, shape (n controller samples, m signals)."""
-    return jax.random.normal(key, (n, m), dtype=jnp.float64)
-
-
-def _run(S: _Static, baked: _Baked | None, dyn: _Dyn):
-    if baked is not None:  # parameters compiled in as constants (see _Baked)
+def _run(S: LoopSpec, baked: BakedParams | None, dyn: LoopInputs) -> LoopOutput:
+    if baked is not None:  # parameters compiled in as constants (see BakedParams)
         dyn = dyn._replace(**baked.fields())
-    M, n_ctrl = S.M, S.n_ctrl
-    W = dyn.wind
-    d0 = W[:-1].reshape(n_ctrl, M, S.n_d)
-    d1 = W[1:].reshape(n_ctrl, M, S.n_d)
-    has_noise = S.sensors[1]
-    z = _noise(dyn.key, n_ctrl, len(S.meas_idx)) if has_noise else jnp.zeros((n_ctrl, 0))
-    y0 = _pick(S, S.meas_idx, dyn.x0, dyn.u0, W[0], dyn.plant_params)
-    D = max(S.sensors[3], default=0)
-    buf0 = jnp.broadcast_to(y0, (D + 1, y0.shape[0])) if D > 0 else None
-    cs0 = S.controller.init(dyn.ctrl_params)
-    carry0 = (dyn.x0, dyn.u0, cs0, buf0, jnp.asarray(-1), jnp.asarray(0))
-    ks = jnp.arange(n_ctrl)
-
-    def step(carry, xs, want_log=True):
-        k, a, b, zz = xs
-        return _ctrl_step(S, dyn, carry, (k, a, b, zz if has_noise else None), want_log)
-
-    def quiet(carry, xs):
-        return step(carry, xs, False)[0], None
-
-    xs = (ks, d0, d1, z)
-    if S.q == 1:
-        carry, (logs, meas) = jax.lax.scan(step, carry0, xs, unroll=_UNROLL)
-    else:
-        grp = jax.tree_util.tree_map(lambda a: a.reshape((n_ctrl // S.q, S.q) + a.shape[1:]), xs)
-
-        def group(carry, g):
-            carry, out0 = step(carry, jax.tree_util.tree_map(lambda a: a[0], g))
-            carry, _ = jax.lax.scan(quiet, carry, jax.tree_util.tree_map(lambda a: a[1:], g), unroll=_UNROLL)
-            return carry, out0
-
-        carry, (logs, meas) = jax.lax.scan(group, carry0, grp)
-    logs = logs.reshape(logs.shape[0] * logs.shape[1], logs.shape[2])  # (n_log, n_sig)
-    if S.log_meas:
-        meas_rep = jnp.repeat(meas, S.r, axis=0)
-        logs = jnp.concatenate([logs, meas_rep], axis=1)
-    x_end, _, _, _, bad_k, bad_i = carry
-    return logs, x_end, bad_k, bad_i
+    return run_loop(S, dyn)
 
 
 _BAKE_MAX = 4096  # largest parameter pytree compiled in as constants [elements]
 
 
-class _Baked:
+class BakedParams:
     """Shared plant and/or controller parameters compiled into the loop as constants, hashable by value.
 
     Performance only: with the parameters as constants XLA folds the parameter arithmetic (``1 - alpha``,
@@ -377,7 +177,7 @@ class _Baked:
         self._hash = hash(key)
 
     @classmethod
-    def of(cls, ctrl_params: Any = None, plant_params: Any = None) -> _Baked | None:
+    def of(cls, ctrl_params: Any = None, plant_params: Any = None) -> BakedParams | None:
         """The bakeable ones of the given pytrees (numeric leaves, at most ``_BAKE_MAX`` elements), or None."""
         trees, key = {}, []
         for name, tree in (("ctrl_params", ctrl_params), ("plant_params", plant_params)):
@@ -399,7 +199,7 @@ class _Baked:
         return self._hash
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, _Baked) and self._key == other._key
+        return isinstance(other, BakedParams) and self._key == other._key
 
 
 def _fingerprint(tree: Any) -> tuple | None:
@@ -426,13 +226,13 @@ def _fingerprint(tree: Any) -> tuple | None:
     return treedef, tuple(parts)
 
 
-def _unbaked(dyn: _Dyn, baked: _Baked | None) -> _Dyn:
+def unbaked(dyn: _Dyn, baked: BakedParams | None) -> _Dyn:
     """``dyn`` without the baked fields (None: nothing to pass at run time)."""
     return dyn if baked is None else dyn._replace(**dict.fromkeys(baked.names()))
 
 
 @functools.lru_cache(maxsize=64)
-def _compiled(S: _Static, in_axes: _Dyn | None, baked: _Baked | None = None) -> Callable:
+def _compiled(S: _Static, in_axes: _Dyn | None, baked: BakedParams | None = None) -> Callable:
     fn = functools.partial(_run, S, baked)
     if in_axes is not None:
         fn = jax.vmap(fn, in_axes=(in_axes,))
@@ -443,7 +243,7 @@ def _compiled(S: _Static, in_axes: _Dyn | None, baked: _Baked | None = None) -> 
 # Boundary: validation and preparation (runs once per call, in Python)
 # ------------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class _Prepared:
+class PreparedRun:
     S: _Static
     dyn: _Dyn
     names: list[str]
@@ -454,6 +254,7 @@ class _Prepared:
 
 
 def _steps(duration: float, dt_plant: float, dt_ctrl: float, decimation: int) -> tuple[int, int, int, int]:
+    """(n_steps, M, r, q) as :func:`~windcontrol.sim.core.steps_of`, validated (ConfigError naming the field)."""
     for name, v in (("duration", duration), ("dt_plant", dt_plant), ("controller.dt", dt_ctrl)):
         if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v > 0):
             raise ConfigError(f"{name}: expected a positive finite time [s], found {v!r}")
@@ -533,9 +334,9 @@ def wind_samples(wind: Any, n_steps: int, dt_plant: float, n_d: int = 1, field_n
     return vals
 
 
-def _prepare(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_plant: float, x0: Any, u0: Any,
+def prepare_run(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_plant: float, x0: Any, u0: Any,
              sensors: Mapping[str, Sensor] | None, actuators: ActuatorLimits | None, log: Sequence[str] | None,
-             decimation: int, seed: int, controller_params: Any, metadata: Mapping[str, Any] | None) -> _Prepared:
+             decimation: int, seed: int, controller_params: Any, metadata: Mapping[str, Any] | None) -> PreparedRun:
     if not isinstance(plant, Plant):
         raise ConfigError(f"plant: expected a windcontrol Plant, found {type(plant).__name__}")
     for attr in ("dt", "measurement_names", "command_names", "init", "step"):
@@ -566,9 +367,7 @@ def _prepare(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_pl
         for n in log_sel:
             if n not in all_names:
                 raise ConfigError(f"log: expected signal names among {all_names}, found {n!r}")
-    base = [n for n in log_sel if not n.endswith("_meas") or n not in all_names[len(names):]]
-    meas_logged = [n for n in log_sel if n not in base]
-    log_meas = bool(meas_logged)
+    base, log_meas = split_log(plant, meas_names, log_sel)
     out_names = base + ([f"{m}_meas" for m in meas_names] if log_meas else [])
     out_units = [all_units[all_names.index(n)] for n in out_names]
 
@@ -590,13 +389,8 @@ def _prepare(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_pl
         lo = hi = rate = np.zeros(len(cmd_names))
     if not (isinstance(seed, int | np.integer) and seed >= 0):
         raise ConfigError(f"seed: expected a non-negative integer, found {seed!r}")
-    S = _Static(f=plant.derivatives_fn, h=plant.outputs_fn,
-                n_u=plant.n_inputs, n_d=plant.n_disturbances, controller=controller, n_ctrl=n_steps // M, M=M,
-                r=r, q=q, dt_plant=float(dt_plant), dt_ctrl=dt_ctrl,
-                meas_idx=_sources(plant, meas_names),
-                cmd_idx=tuple(plant.input_names.index(c) for c in cmd_names),
-                log_idx=_sources(plant, base), log_meas=log_meas, sensors=sset.static_key,
-                actuators=actuators is not None)
+    S = make_spec(plant, controller, n_ctrl=n_steps // M, M=M, r=r, q=q, dt_plant=dt_plant, base=base,
+                  log_meas=log_meas, sensors=sset.static_key, actuators=actuators is not None)
     params = controller.params if controller_params is None else controller_params
     dyn = _Dyn(plant.params, params, jnp.asarray(x0), jnp.asarray(u0), jnp.asarray(wind_arr),
                jax.random.PRNGKey(int(seed)), jnp.asarray(sset.noise_std), jnp.asarray(sset.resolution),
@@ -605,7 +399,7 @@ def _prepare(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_pl
     time = dec * float(dt_plant) * np.arange(n_steps // dec)
     meta = _metadata(plant, controller, duration, dt_plant, dt_ctrl, dec, seed, sset)
     meta.update(dict(metadata or {}))
-    return _Prepared(S, dyn, out_names, out_units, time, meta, plant)
+    return PreparedRun(S, dyn, out_names, out_units, time, meta, plant)
 
 
 def _metadata(plant: Plant, controller: Any, duration: float, dt_plant: float, dt_ctrl: float, decimation: int,
@@ -623,7 +417,7 @@ def _metadata(plant: Plant, controller: Any, duration: float, dt_plant: float, d
     }
 
 
-def _divergence(prep: _Prepared, result: SimResult, bad_k: int, bad_i: int, scenario: int | None) -> SimulationError:
+def _divergence(prep: PreparedRun, result: SimResult, bad_k: int, bad_i: int, scenario: int | None) -> SimulationError:
     S = prep.S
     t0, t1 = bad_k * S.dt_ctrl, (bad_k + 1) * S.dt_ctrl
     state = prep.plant.state_names[bad_i]
@@ -685,11 +479,11 @@ def simulate(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_pl
     SimulationError
         A state became non-finite: ``.time`` [s], ``.state`` (its name) and ``.partial`` (the log until then).
     """
-    prep = _prepare(plant, controller, wind, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, sensors=sensors,
+    prep = prepare_run(plant, controller, wind, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, sensors=sensors,
                     actuators=actuators, log=log, decimation=decimation, seed=seed,
                     controller_params=controller_params, metadata=metadata)
-    baked = _Baked.of(prep.dyn.ctrl_params, prep.dyn.plant_params)
-    logs, x_end, _, _ = _compiled(prep.S, None, baked)(_unbaked(prep.dyn, baked))
+    baked = BakedParams.of(prep.dyn.ctrl_params, prep.dyn.plant_params)
+    logs, x_end, _, _ = _compiled(prep.S, None, baked)(unbaked(prep.dyn, baked))
     logs = np.asarray(logs)
     res = SimResult(prep.time, {n: logs[:, j] for j, n in enumerate(prep.names)},
                     dict(zip(prep.names, prep.units, strict=True)), prep.metadata)
@@ -698,10 +492,10 @@ def simulate(plant: Plant, controller: Any, wind: Any, *, duration: float, dt_pl
     return res
 
 
-def _locate_divergence(prep: _Prepared, dyn: _Dyn, res: SimResult, scenario: int | None) -> SimulationError:
+def _locate_divergence(prep: PreparedRun, dyn: _Dyn, res: SimResult, scenario: int | None) -> SimulationError:
     """Re-run one diverged scenario with the per-step finite check to find when and which state."""
-    baked = _Baked.of(dyn.ctrl_params, dyn.plant_params)  # as in the run that diverged (same constants)
-    _, _, bad_k, bad_i = _compiled(replace(prep.S, check_finite=True), None, baked)(_unbaked(dyn, baked))
+    baked = BakedParams.of(dyn.ctrl_params, dyn.plant_params)  # as in the run that diverged (same constants)
+    _, _, bad_k, bad_i = _compiled(replace(prep.S, check_finite=True), None, baked)(unbaked(dyn, baked))
     k = int(bad_k)
     if k < 0:  # not reproduced (cannot happen for a deterministic run); report the end of the run
         k = prep.S.n_ctrl - 1
@@ -843,7 +637,7 @@ def simulate_batch(plant: Plant, controller: Any, wind: Any, *, duration: float,
                 raise ConfigError(f"seeds: expected non-negative integers, found {s!r}")
     # one prepared scenario fixes the static structure; the batched leaves replace its dynamic arguments
     first_wind = winds[0] if winds is not None else wind
-    prep = _prepare(plant, controller, first_wind, duration=duration, dt_plant=dt_plant,
+    prep = prepare_run(plant, controller, first_wind, duration=duration, dt_plant=dt_plant,
                     x0=x0_list[0] if x0_list is not None else x0, u0=u0_list[0] if u0_list is not None else u0,
                     sensors=sensors, actuators=actuators, log=log, decimation=decimation,
                     seed=seed_list[0] if seed_list else 0, controller_params=plist[0] if plist else None,
@@ -872,12 +666,12 @@ def simulate_batch(plant: Plant, controller: Any, wind: Any, *, duration: float,
     chunk = B if chunk_size is None else int(chunk_size)
     if chunk < 1:
         raise ConfigError(f"chunk_size: expected a positive integer, found {chunk_size!r}")
-    baked = _Baked.of(dyn.ctrl_params if in_axes.ctrl_params is None else None, dyn.plant_params)
+    baked = BakedParams.of(dyn.ctrl_params if in_axes.ctrl_params is None else None, dyn.plant_params)
     fn = _compiled(prep.S, in_axes, baked)
     outs = []
     for start in range(0, B, chunk):
         idx = np.arange(start, start + chunk).clip(max=B - 1)  # pad the last chunk: same shape, one compile
-        part = _unbaked(_take(dyn, in_axes, idx), baked)
+        part = unbaked(_take(dyn, in_axes, idx), baked)
         logs, x_end, _, _ = fn(part)
         n_real = min(chunk, B - start)
         outs.append((np.asarray(logs)[:n_real], ~np.all(np.isfinite(np.asarray(x_end)[:n_real]), axis=1)))
@@ -898,3 +692,8 @@ def simulate_batch(plant: Plant, controller: Any, wind: Any, *, duration: float,
                      for v, ax in zip(dyn, in_axes, strict=True)])
         raise _locate_divergence(prep, one, res.scenario(i), i)
     return res
+
+
+_prepare = prepare_run  # historical private names (tests of the baking)
+_unbaked = unbaked
+_Baked = BakedParams

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -24,7 +25,7 @@ import numpy as np
 
 from windcontrol.errors import ConfigError
 
-__all__ = ["Sensor", "SensorSet", "pulse_tachometer"]
+__all__ = ["Sensor", "SensorSet", "SensorStructure", "pulse_tachometer"]
 
 Array = jax.Array
 
@@ -82,6 +83,15 @@ def pulse_tachometer(n_pulses: int, dt: float, noise_std: float = 0.0, delay: in
     return Sensor(noise_std=noise_std, resolution=2.0 * math.pi / (n_pulses * dt), delay=delay)
 
 
+class SensorStructure(NamedTuple):
+    """What of the sensors changes the compiled loop (hashable; not the values of noise or resolution)."""
+
+    names: tuple[str, ...]
+    has_noise: bool
+    has_quantisation: bool
+    delays: tuple[int, ...]
+
+
 @dataclass(frozen=True)
 class SensorSet:
     """The sensors of all measured signals, as arrays (built by :meth:`build`).
@@ -131,18 +141,18 @@ class SensorSet:
         return max(self.delays, default=0)
 
     @property
-    def static_key(self) -> tuple:
+    def static_key(self) -> SensorStructure:
         """What changes the compiled loop (not the values of noise or resolution)."""
-        return (self.names, self.has_noise, self.has_quantisation, self.delays)
+        return SensorStructure(self.names, self.has_noise, self.has_quantisation, self.delays)
 
 
-def measure(static: tuple, std: Array, res: Array, y: Array, z: Array | None,
+def measure(static: SensorStructure, std: Array, res: Array, y: Array, z: Array | None,
             buf: Array | None) -> tuple[Array, Array | None]:
     """Apply noise, quantisation and delay (pure; used by both drivers).
 
     Parameters
     ----------
-    static : tuple
+    static : SensorStructure
         ``SensorSet.static_key``.
     std, res : array (m,)
         Noise standard deviations and resolutions [signal units].
@@ -157,10 +167,10 @@ def measure(static: tuple, std: Array, res: Array, y: Array, z: Array | None,
     -------
     (measurement, new buffer)
     """
-    _, has_noise, has_quant, delays = static
-    if has_noise:
+    delays = static.delays
+    if static.has_noise:
         y = y + std * z
-    if has_quant:
+    if static.has_quantisation:
         y = jnp.where(res > 0, jnp.round(y / jnp.where(res > 0, res, 1.0)) * res, y)
     if max(delays, default=0) == 0:
         return y, buf

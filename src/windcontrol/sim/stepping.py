@@ -1,7 +1,9 @@
 """Stepping driver: the same plant, sensor, actuator and logging pieces as :func:`~windcontrol.sim.simulate`, but the
 controller is called from Python once per controller sample — for plain-Python (non-traceable) controllers, user
-code and the emulator. Each controller period's plant integration is one jitted call, so the trajectory equals the
-jitted driver's to rounding.
+code, DISCON libraries and the emulator. Each controller period is ONE small jitted call of the core's pieces
+(actuate, integrate, measure) that takes only arrays: the plant state stays on the device (donated buffers) and one
+short vector (measurement, finiteness flag, logs) comes back per step, so the trajectory equals the jitted
+driver's to rounding at ≥ 20,000 controller steps/s (BENCHMARKS.md).
 
 Use :func:`simulate_stepping` for a whole run, or :class:`Stepper` to drive the loop yourself::
 
@@ -25,7 +27,16 @@ import numpy as np
 
 from windcontrol.errors import ConfigError, SimulationError
 from windcontrol.models.plant import Plant
-from windcontrol.sim.engine import ActuatorLimits, _actuate, _advance, _measure, _noise, _pick, _prepare, _Static
+from windcontrol.sim.core import (
+    LoopInputs,
+    LoopSpec,
+    actuate,
+    advance_period,
+    initial_delay_buffer,
+    measure_signals,
+    sensor_draws,
+)
+from windcontrol.sim.engine import ActuatorLimits, BakedParams, prepare_run, unbaked
 from windcontrol.sim.result import SimResult
 from windcontrol.sim.sensors import Sensor
 
@@ -33,15 +44,39 @@ __all__ = ["Stepper", "simulate_stepping"]
 
 
 @functools.lru_cache(maxsize=32)
-def _pieces(S: _Static):
-    pre = jax.jit(functools.partial(_measure, S))
+def _tick_fns(S: LoopSpec, baked: BakedParams | None):
+    """The two jitted calls of the stepping driver: ``first`` (the measurement at sample 0) and ``tick[want_log]``
+    (actuate, integrate one controller period, take the next measurement). Arrays only: the loop state (x, u,
+    delay buffer) stays on the device between calls (donated, updated in place); per step ONE small vector comes
+    back to the host: the next measurement, the finiteness flag and the logs of the period."""
+    M, n_d = S.M, S.n_d
 
-    def post(dyn, x, u, cmd, d0k, d1k, want_log):
-        u = _actuate(S, dyn, u, cmd)
-        x, logs = _advance(S, dyn.plant_params, x, u, d0k, d1k, want_log)
-        return x, u, logs
+    def inputs(inp: LoopInputs) -> LoopInputs:
+        return inp if baked is None else inp._replace(**baked.fields())
 
-    return pre, jax.jit(post, static_argnums=6)
+    def first(inp, W, Z):
+        inp = inputs(inp)
+        buf = initial_delay_buffer(S, inp._replace(wind=W))
+        z = Z[0] if S.sensors.has_noise else None
+        return measure_signals(S, inp, inp.x0, inp.u0, W[0], z, buf)
+
+    def make(want_log: bool):
+        def tick(x, u, buf, cmd, k, inp, W, Z):
+            inp = inputs(inp)
+            u = actuate(S, inp, u, cmd)
+            d0k = jax.lax.dynamic_slice(W, (k * M, 0), (M, n_d))
+            d1k = jax.lax.dynamic_slice(W, (k * M + 1, 0), (M, n_d))
+            x, logs = advance_period(S, inp.plant_params, x, u, d0k, d1k, want_log)
+            kn = k + 1
+            z = jax.lax.dynamic_index_in_dim(Z, kn, keepdims=False) if S.sensors.has_noise else None
+            dn = jax.lax.dynamic_index_in_dim(W, kn * M, keepdims=False)
+            meas, buf = measure_signals(S, inp, x, u, dn, z, buf)
+            ok = jnp.all(jnp.isfinite(x)).astype(jnp.float64)[None]
+            return x, u, buf, jnp.concatenate([meas, ok, logs.reshape(-1)])
+
+        return jax.jit(tick, donate_argnums=(0, 1, 2))
+
+    return jax.jit(first), (make(False), make(True))
 
 
 class Stepper:
@@ -60,33 +95,29 @@ class Stepper:
                  actuators: ActuatorLimits | None = None, log: Sequence[str] | None = None, decimation: int = 1,
                  seed: int = 0, metadata: Mapping[str, Any] | None = None) -> None:
         proxy = _HashProxy(controller)
-        prep = _prepare(plant, proxy, wind, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, sensors=sensors,
-                        actuators=actuators, log=log, decimation=decimation, seed=seed,
-                        controller_params=getattr(controller, "params", None), metadata=metadata)
+        prep = prepare_run(plant, proxy, wind, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, sensors=sensors,
+                           actuators=actuators, log=log, decimation=decimation, seed=seed,
+                           controller_params=getattr(controller, "params", None), metadata=metadata)
         prep.metadata["controller"] = type(controller).__name__
         prep.metadata["controller_description"] = getattr(controller, "description", type(controller).__name__)
         prep.metadata["driver"] = "stepping"
-        self._S = replace(prep.S, controller=None)
+        S = self._S = replace(prep.S, controller=None)
         self._prep = prep
-        self._dyn = prep.dyn._replace(ctrl_params=None)
-        self._pre, self._post = _pieces(self._S)
-        S = self._S
-        W = np.asarray(prep.dyn.wind)
-        # numpy on the host: indexing them per step must not dispatch JAX operations
-        self._d0 = np.ascontiguousarray(W[:-1].reshape(S.n_ctrl, S.M, S.n_d))
-        self._d1 = np.ascontiguousarray(W[1:].reshape(S.n_ctrl, S.M, S.n_d))
+        dyn = prep.dyn._replace(ctrl_params=None)
+        baked = BakedParams.of(None, dyn.plant_params)
+        first, self._ticks = _tick_fns(S, baked)
+        self._W = dyn.wind
         m = len(S.meas_idx)
-        self._z = np.asarray(_noise(prep.dyn.key, S.n_ctrl, m)) if S.sensors[1] else None
-        self._x = prep.dyn.x0
-        self._u = prep.dyn.u0
-        D = max(S.sensors[3], default=0)
-        if D > 0:
-            y0 = _pick(S, S.meas_idx, self._x, self._u, jnp.asarray(W[0]), prep.dyn.plant_params)
-            self._buf = jnp.broadcast_to(y0, (D + 1, m))
-        else:
-            self._buf = None
+        # the jitted driver's draws (after the last step the index clamps: that measurement is never used)
+        self._Z = sensor_draws(dyn.key, S.n_ctrl, m) if S.sensors.has_noise else jnp.zeros((0, m))
+        self._inp = unbaked(dyn._replace(wind=None, key=None), baked)
+        meas, self._buf = first(self._inp, self._W, self._Z)
+        self._meas: np.ndarray = np.asarray(meas)
+        self._x = jnp.array(dyn.x0, copy=True)   # owned (donated to each tick)
+        self._u = jnp.array(dyn.u0, copy=True)
+        self._m = m
+        self._n_cmd = len(S.cmd_idx)
         self._k = 0
-        self._meas: np.ndarray | None = None
         self._logs: list[np.ndarray] = []
         self._meas_log: list[np.ndarray] = []
 
@@ -107,12 +138,8 @@ class Stepper:
 
     def measure(self) -> np.ndarray:
         """The measurement at the current sample (through the sensor models), ``controller.measurement_names``."""
-        if self.done:
+        if self._k >= self._S.n_ctrl:
             raise ConfigError(f"measure: the run ended at {self.t:g} s, found another call")
-        if self._meas is None:
-            z = None if self._z is None else self._z[self._k]
-            meas, self._buf = self._pre(self._dyn, self._x, self._u, self._d0[self._k, 0], z, self._buf)
-            self._meas = np.asarray(meas)
         return self._meas
 
     def apply(self, command: Any) -> None:
@@ -128,25 +155,29 @@ class Stepper:
         """
         S = self._S
         meas = self.measure()
-        cmd = np.asarray(command, dtype=float).reshape(-1)
-        if cmd.shape != (len(S.cmd_idx),):
-            raise ConfigError(f"command: expected {len(S.cmd_idx)} values, found shape {np.shape(command)}")
+        cmd = np.asarray(command, dtype=np.float64).reshape(-1)
+        if cmd.shape[0] != self._n_cmd:
+            raise ConfigError(f"command: expected {self._n_cmd} values, found shape {np.shape(command)}")
         want = self._k % S.q == 0
-        x, u, logs = self._post(self._dyn, self._x, self._u, cmd, self._d0[self._k], self._d1[self._k], want)
+        x, u, buf, packed = self._ticks[want](self._x, self._u, self._buf, cmd, self._k, self._inp, self._W,
+                                               self._Z)
+        out = np.asarray(packed)
+        m = self._m
         if want:
-            self._logs.append(np.asarray(logs))
+            self._logs.append(out[m + 1:].reshape(S.r, -1))
             self._meas_log.append(meas)
-        if not np.all(np.isfinite(np.asarray(x))):
-            bad = int(np.argmin(np.isfinite(np.asarray(x))))
+        if out[m] != 1.0:
+            xs = np.asarray(x)
+            bad = int(np.argmin(np.isfinite(xs)))
             t0, t1 = self.t, self.t + S.dt_ctrl
             part = self.result().truncated(t0 + 0.5 * S.dt_plant)
             name = self._prep.plant.state_names[bad]
             raise SimulationError(f"simulation diverged: state {name!r} became non-finite at t = {t1:.6g} s "
                                   f"(in the controller step from {t0:.6g} s); {part.time.size} logged samples kept "
                                   "in .partial", time=t1, state=name, partial=part)
-        self._x, self._u = x, u
+        self._x, self._u, self._buf = x, u, buf
         self._k += 1
-        self._meas = None
+        self._meas = out[:m]
 
     def result(self) -> SimResult:
         """What has been logged so far."""

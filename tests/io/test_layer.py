@@ -9,13 +9,17 @@ from pathlib import Path
 import windcontrol
 
 _ALLOWED = {"errors", "models", "linear", "io"}
+# the one exception: read_openfast_output returns the shared result container SimResult (sim/result.py, a dataclass
+# that imports only errors); nothing of the simulation engine is called
+_ALLOWED_MODULES = {"windcontrol.sim.result"}
 
 
 def _windcontrol_imports(path: Path) -> set[str]:
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("windcontrol."):
-            found.add(node.module.split(".")[1])
+            if node.module not in _ALLOWED_MODULES:
+                found.add(node.module.split(".")[1])
         elif isinstance(node, ast.Import):
             found |= {a.name.split(".")[1] for a in node.names if a.name.startswith("windcontrol.")}
     return found

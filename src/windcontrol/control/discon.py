@@ -204,7 +204,8 @@ class DisconSession:
         else:
             self.fn(ptr, ctypes.byref(self.fail), self.infile, self.outname, self.msg)
         if self.fail.value < 0:
-            text = self.msg.value.decode(errors="replace").strip()
+            text = " ".join(self.msg.value.decode(errors="replace").split())
+            text = text.replace(str(self.folder) + os.sep, "")
             raise DeviceError(f"DISCON reported an error (aviFAIL = {self.fail.value}) at t = "
                               f"{float(self.swap[_TIME]):.6g} s: {text or '(no message)'}")
         if self.fail.value > 0:

@@ -114,7 +114,7 @@ def _run_novak(out: Path, quick: bool, seed: int) -> None:
     console.print(f"Report: [bold]{result.report_path}[/bold]")
 
 
-STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive")
+STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive", "full-range")
 
 
 @app.command("study")
@@ -160,6 +160,12 @@ def study_cmd(
             settings = (predictive_study.PredictiveSettings.quick(seed) if quick
                         else predictive_study.PredictiveSettings(seed=seed))
             result = predictive_study.run(settings, out, progress=on_stage)
+        elif name == "full-range":
+            from windcontrol.studies import full_range
+
+            settings = (full_range.FullRangeSettings.quick(seed) if quick
+                        else full_range.FullRangeSettings(seed=seed))
+            result = full_range.run(settings, out, progress=on_stage)
         else:
             from windcontrol.studies import crane
 

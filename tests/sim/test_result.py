@@ -77,7 +77,8 @@ def test_cli_simulate_parquet_round_trip(tmp_path, nrel5mw, nrel_plant, nrel_ctr
     # the same run through the library
     w = wind_from_spec("ntm", 12.0, 20.0, 0.01, 1, "B", rotor_diameter=126.0, hub_height=90.0)
     # the CLI runs the baseline under the supervisor (issue 19: shutdown above cut-out) and adds its replayed mode
-    ref = simulate(nrel_plant, supervised(nrel_ctrl, SupervisorSettings.for_turbine(nrel5mw)), w, duration=20.0, dt_plant=0.01, seed=1, actuators=nrel_act,
+    ref = simulate(nrel_plant, supervised(nrel_ctrl, SupervisorSettings.for_turbine(nrel5mw)), w, duration=20.0,
+                   dt_plant=0.01, seed=1, actuators=nrel_act,
                    sensors={"omega_g": Sensor(0.0)}, decimation=10)
     assert back.names == ref.names + ("supervisor_mode",)
     assert back.metadata["supervisor"]["transitions"] == [] and np.all(back["supervisor_mode"] == 2)  # production

@@ -174,7 +174,8 @@ class SupervisedController:
     """A production controller under the supervisor (DiscreteController protocol). Build with :func:`supervised`.
 
     Measurements: the inner controller's, then ``omega_g``, ``wind`` (anemometer), ``tower_v`` (vibration) and
-    ``pitch``, and the ``fault`` flag when one is named; commands: the inner controller's (``torque_gen_cmd``, ``pitch_cmd``).
+    ``pitch``, and the ``fault`` flag when one is named; commands: the inner controller's (``torque_gen_cmd``,
+    ``pitch_cmd``).
     """
 
     inner: Any
@@ -273,7 +274,8 @@ class Transition:
 
 
 def supervisor_trace(settings: SupervisorSettings, dt: float, omega: Any, wind: Any,
-                     vibration: Any = None, fault: Any = None, pitch: Any = None) -> tuple[np.ndarray, list[Transition]]:
+                     vibration: Any = None, fault: Any = None,
+                     pitch: Any = None) -> tuple[np.ndarray, list[Transition]]:
     """Replay the state machine on measurement histories at the controller rate.
 
     Parameters
@@ -339,8 +341,8 @@ def _meas_names(ctrl: SupervisedController) -> dict[str, str]:
 def transitions_from_result(ctrl: SupervisedController, result: Any,
                             approximate: bool = False) -> tuple[np.ndarray, list[Transition]]:
     """The transitions of a closed-loop run of ``ctrl``, from its logged ``omega_g_meas``, ``wind_meas``,
-    ``tower_v_meas`` and ``pitch_meas`` signals (and ``<fault>_meas``). Exact when logged at the controller rate or an integer
-    multiple of it (the replay takes every controller sample); ``approximate=True`` replays a slower log at its own
+    ``tower_v_meas`` and ``pitch_meas`` signals (and ``<fault>_meas``). Exact when logged at the controller rate or
+    an integer multiple of it (the replay takes every controller sample); ``approximate=True`` replays a slower log at its own
     interval (the averages and the speed-derivative filter then run at that interval: transitions may move by
     about one log interval).
 
@@ -356,7 +358,8 @@ def transitions_from_result(ctrl: SupervisedController, result: Any,
         if n not in result.signals:
             raise ConfigError(f"result: expected the logged measurement {n!r} (log it), found {list(result.signals)}")
     rows, dt, _ = _replay_grid(ctrl, result, approximate)
-    return supervisor_trace(ctrl.settings, dt, **{k: np.asarray(result[n])[rows] for k, n in _meas_names(ctrl).items()})
+    hist = {k: np.asarray(result[n])[rows] for k, n in _meas_names(ctrl).items()}
+    return supervisor_trace(ctrl.settings, dt, **hist)
 
 
 def annotate_supervisor(ctrl: SupervisedController, result: Any, approximate: bool = True) -> Any:

@@ -78,7 +78,8 @@ class YawSettings:
         return cls(wind_rated=float(op.wind_rated), wind_cut_in=float(op.wind_cut_in), window=window)
 
     def __post_init__(self) -> None:
-        for name in ("wind_rated", "wind_cut_in", "window", "threshold_region2", "threshold_region3", "brake_threshold", "yaw_rate"):
+        for name in ("wind_rated", "wind_cut_in", "window", "threshold_region2", "threshold_region3",
+                     "brake_threshold", "yaw_rate"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"yaw.{name}: expected a positive finite number, found {v!r}")

@@ -342,8 +342,8 @@ def transitions_from_result(ctrl: SupervisedController, result: Any,
                             approximate: bool = False) -> tuple[np.ndarray, list[Transition]]:
     """The transitions of a closed-loop run of ``ctrl``, from its logged ``omega_g_meas``, ``wind_meas``,
     ``tower_v_meas`` and ``pitch_meas`` signals (and ``<fault>_meas``). Exact when logged at the controller rate or
-    an integer multiple of it (the replay takes every controller sample); ``approximate=True`` replays a slower log at its own
-    interval (the averages and the speed-derivative filter then run at that interval: transitions may move by
+    an integer multiple of it (the replay takes every controller sample); ``approximate=True`` replays a slower log at
+    its own interval (the averages and the speed-derivative filter then run at that interval: transitions may move by
     about one log interval).
 
     Returns

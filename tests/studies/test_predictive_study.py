@@ -1,7 +1,8 @@
-"""The predictive and cyclic-pitch study end to end (issue 13): `windcontrol study predictive --quick` through the
-CLI, the findings table against the numbers it is judged on, the report, and bad input. The claims themselves are
-tested at their source (tests/control/test_mpc.py, test_rapc.py, test_ipc.py); here the study must judge them
-from its own numbers correctly."""
+"""The predictive and cyclic-pitch study end to end (issues 13, 24): `windcontrol study predictive --quick` through
+the CLI, the findings table (the shared shape, read back with check_findings) against the numbers it is judged on,
+the PID optimised on the comparison's criterion, the two-consecutive-EOG comparison of all four controllers, the
+report, and bad input. The claims themselves are tested at their source (tests/control/test_mpc.py, test_rapc.py,
+test_ipc.py); here the study must judge them from its own numbers correctly."""
 
 from __future__ import annotations
 
@@ -9,16 +10,20 @@ import csv
 import json
 import math
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from windcontrol.cli import app
 from windcontrol.errors import ConfigError
+from windcontrol.studies import predictive as pr
 from windcontrol.studies import predictive_study as ps
+from windcontrol.studies.findings import check_findings
 
-# the smallest sizes the settings accept (16 s EOG, 12 s cyclic, one 40 s turbulent record), a 2 x 1 PID grid
-_SMALL = {"eog_duration": 16.0, "rapc_duration": 20.0, "pid_omega_n": (0.45, 0.6), "pid_zeta": (0.7,),
-          "pid_seeds": 1, "cyclic_duration": 12.0, "turbulent_duration": 40.0, "turbulent_seeds": 1}
+# the smallest sizes the settings accept (27 s for the two EOGs, 12 s cyclic, one 40 s turbulent record) and the
+# smallest PID optimisation (a population of 6 for one generation, 2 gradient iterations, on one 20 s record)
+_SMALL = {"eog_duration": 27.0, "rapc_duration": 20.0, "pid_seeds": 1, "pid_de_popsize": 2, "pid_de_maxiter": 1,
+          "pid_local_maxiter": 2, "cyclic_duration": 12.0, "turbulent_duration": 40.0, "turbulent_seeds": 1}
 
 
 @pytest.fixture(scope="module")
@@ -50,10 +55,18 @@ def test_findings_follow_from_the_numbers(study):
     reading of the numbers, not the study's code path)."""
     res, out = study
     j = json.loads((out / "results.json").read_text())
-    f = {r["claim"]: r["holds"] for r in j["findings"]}
-    assert len(f) == 15 and all(isinstance(v, bool) for v in f.values())
+    rows = check_findings(j["findings"])  # the shared shape: every key, a source, a reason where it does not hold
+    assert all(r["source"].startswith("Bottasso 2007, Part II, '") for r in rows)
+    f = {r["claim"]: r["holds"] for r in rows}
+    assert len(f) == 19 and all(isinstance(v, bool) for v in f.values())
     e = j["eog"]
-    assert f["NMPC lowers the EOG tracking cost against the LQR"] == (e["cost_nmpc"]["total"] < e["cost_lqr"]["total"])
+    assert e["case"].startswith("two consecutive EOGs")
+    c = {k: e[f"cost_{k}"]["total"] for k in ("pid", "lqr", "nmpc", "rapc")}
+    assert f["Strong gusts: NMPC lowers the tracking cost against the LQR"] == (c["nmpc"] < c["lqr"])
+    key = "Strong gusts: significant advantage of the model-based controllers (LQR, NMPC, RAPC) over the PID"
+    assert f[key] == (max(c["lqr"], c["nmpc"], c["rapc"]) < c["pid"])
+    key = "Strong gusts: the non-linear and adaptive controllers (NMPC, RAPC) beat the reference LQR"
+    assert f[key] == (max(c["nmpc"], c["rapc"]) < c["lqr"])
     ch = e["checks"]["nmpc"]
     assert f["NMPC respects input and rate bounds in every step"] == (ch["bound_violation"] <= 1e-9
                                                                       and ch["rate_violation"] <= 1e-9)
@@ -61,6 +74,13 @@ def test_findings_follow_from_the_numbers(study):
     assert f["RAPC beats the reference LQR off-design (iced rotor)"] == (ri["err_rapc"] < ri["err_lqr"])
     assert f["RAPC beats a tuned PID off-design (iced rotor)"] == (ri["err_rapc"] < ri["err_pid"])
     assert f["Nominal rotor: the difference RAPC vs LQR is small"] == (abs(rn["err_rapc"] / rn["err_lqr"] - 1) < 0.1)
+    key = "Nominal rotor: a well-tuned PID is hard to beat — neither LQR nor RAPC very significantly outperforms it"
+    assert f[key] == (min(rn["err_lqr"], rn["err_rapc"]) >= 0.5 * rn["err_pid"])
+    key = "Nominal rotor: the differences between PID, LQR and RAPC are less pronounced than off-design"
+    assert f[key] == (rn["err_pid"] / min(rn["err_lqr"], rn["err_rapc"])
+                      < ri["err_pid"] / min(ri["err_lqr"], ri["err_rapc"]))
+    for r in rows:  # a claim that does not hold keeps its numbers and a one-line reason
+        assert r["holds"] is True or (r["reason"] and "\n" not in r["reason"] and r["value"]), r
     rows = {r["design"]: r for r in j["cyclic"]["rows"]}
     a, c, col = rows["periodic"], rows["averaged"], rows["collective"]
     key = [k for k in f if k.startswith("Cyclic pitch: (c) slightly worse — on the designs' criterion")][0]
@@ -104,14 +124,18 @@ def test_report_has_every_section_figure_and_table(study):
         assert (out / f"{name}.csv").exists()
     with open(out / "findings.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 15 and {r["holds"] for r in rows} <= {"yes", "NO"}
+    assert len(rows) == 19 and {r["holds"] for r in rows} <= {"yes", "NO"}
+    assert all(r["source"] for r in rows) and all(r["reason"] for r in rows if r["holds"] == "NO")
     assert "Findings: the source" in html and "Software versions" in html and "Settings and seeds" in html
+    # the findings table comes before the first section of numbers
+    assert html.index("Findings: the source") < html.index("two consecutive extreme operating gusts")
 
 
 @pytest.mark.parametrize("kw, field", [
     ({"eog_duration": 10.0}, "settings.eog_duration"), ({"cyclic_duration": 5.0}, "settings.cyclic_duration"),
     ({"rapc_duration": float("nan")}, "settings.rapc_duration"), ({"seed": -1}, "settings.seed"),
-    ({"pid_omega_n": ()}, "settings.pid_omega_n"), ({"pid_seeds": 0}, "settings.pid_seeds"),
+    ({"pid_de_popsize": 0}, "settings.pid_de_popsize"), ({"pid_seeds": 0}, "settings.pid_seeds"),
+    ({"pid_local_maxiter": True}, "settings.pid_local_maxiter"), ({"eog_duration": 26.0}, "settings.eog_duration"),
     ({"cp_factor": 0.0}, "settings.cp_factor"), ({"pitch_rate_deg_s": True}, "settings.pitch_rate_deg_s"),
     ({"turbulent_duration": 30.0}, "settings.turbulent_duration"), ({"turbulent_seeds": 0}, "settings.turbulent_seeds"),
     ({"turbulent_seeds": True}, "settings.turbulent_seeds"),
@@ -136,4 +160,53 @@ def test_quick_settings_are_valid_and_smaller():
     q, full = ps.PredictiveSettings.quick(5), ps.PredictiveSettings(seed=5)
     assert q.seed == 5 and q.eog_duration < full.eog_duration and q.cyclic_duration < full.cyclic_duration
     assert q.turbulent_duration < full.turbulent_duration and q.turbulent_seeds < full.turbulent_seeds
-    assert len(q.pid_omega_n) * len(q.pid_zeta) < len(full.pid_omega_n) * len(full.pid_zeta)
+    assert q.pid_de_popsize * q.pid_de_maxiter < full.pid_de_popsize * full.pid_de_maxiter
+    assert q.pid_local_maxiter < full.pid_local_maxiter
+
+
+def test_pid_is_optimised_on_the_comparison_criterion(study):
+    """The PID comes from control.pitch.optimize_pid with the regulation criterion's terms (speed error and tower
+    motion, nothing else), on a tuning record other than the evaluation's; its optimised cost is no worse than the
+    pole-placement PI it starts from (the optimiser keeps the best point, and the start is in its population)."""
+    res, _ = study
+    p = res.pid
+    assert p["method"].startswith("control.pitch.optimize_pid")
+    assert p["weights"] == {"tower": 1.0, "blade": 0.0, "speed": 1.0, "pitch_rate": 0.0, "power": 0.0}
+    assert p["tuning_seeds"] == [103] and res.settings.seed == 3  # seed + 100: not the evaluation record
+    assert p["cost"] <= p["cost_pole_placement"] + 1e-12
+    assert len(p["factors_kp_ki_kd"]) == 3
+
+
+def test_two_consecutive_eogs_cover_all_four_controllers(study):
+    """Two EOGs back to back: the wind record is the sum of two IEC EOGs (the second starting as the first ends,
+    recomputed here from windcontrol.models.wind.eog), all four controllers ran on it, and every cost is the same
+    measure (the tracking cost on the LQR's weights: speed + tower + torque + pitch terms sum to the total)."""
+    res, out = study
+    tr = res.traces["eog"]
+    assert set(tr) >= {"pid", "lqr", "nmpc", "rapc"}
+    from windcontrol.models import wind as W
+    from windcontrol.models.turbine import load_turbine
+
+    t = load_turbine("nrel5mw")
+    args = (15.0, "B", "I", 2 * t.radius, t.hub_height)
+    one, two = W.eog(*args, 5.0, 27.0, 0.01), W.eog(*args, 15.5, 27.0, 0.01)
+    expect = np.asarray(one.values) + np.asarray(two.values) - 15.0
+    got = np.asarray(tr["nmpc"]["wind"])
+    n = min(got.size, expect.size)
+    np.testing.assert_allclose(got[:n], expect[:n], rtol=0, atol=1e-9)  # the logged wind is the record itself
+    # two real gusts: each peaks at V_hub + 2·0.37·V_gust (shape −2 at mid-gust), V_gust ≈ 6 m/s here → ≈ +4.4 m/s
+    peaks = [expect[(np.arange(n) * 0.01 >= a) & (np.arange(n) * 0.01 < a + 10.5)].max() for a in (5.0, 15.5)]
+    assert min(peaks) > 15.0 + 3.0
+    j = json.loads((out / "results.json").read_text())["eog"]
+    for k in ("pid", "lqr", "nmpc", "rapc"):
+        c = j[f"cost_{k}"]
+        assert c["total"] == pytest.approx(c["speed"] + c["tower"] + c["torque"] + c["pitch"], rel=1e-12)
+        assert math.isfinite(j["regulation"][k]) and j["regulation"][k] > 0
+
+
+def test_double_eog_needs_room_for_two_gusts():
+    from windcontrol.errors import ConfigError as CE
+    from windcontrol.models.turbine import load_turbine
+
+    with pytest.raises(CE, match=r"duration: expected at least t_gust \+ 21 s = 26 s"):
+        pr.double_eog(load_turbine("nrel5mw"), 15.0, 5.0, 20.0, 0.01)

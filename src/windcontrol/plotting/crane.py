@@ -104,8 +104,9 @@ def fig_sequence(inertia: dict[str, Any]):
     sq = inertia["sequence"]
     t = np.asarray(sq["time"])
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    for k in ("fixed LQIreset", "LPV", "GS LQIreset", "LPV (no x5)"):
-        axes[0].plot(t, np.asarray(sq[k]) / DEG, lw=0.9, label=k)
+    for k in ("fixed LQIreset", "LPV", "GS LQIreset", "LPV (no x5)", "L90 (open loop)"):
+        if k in sq:
+            axes[0].plot(t, np.asarray(sq[k]) / DEG, lw=0.9, label=k)
     axes[0].plot(t, np.asarray(sq["omega_ref"]) / DEG, "k--", label="reference")
     axes[0].set_ylabel("[deg/s]")
     axes[0].legend(fontsize=8)

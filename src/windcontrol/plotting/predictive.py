@@ -17,13 +17,15 @@ _DEG = 180.0 / math.pi
 
 
 def fig_eog(tr: dict[str, Any]):
-    """NMPC vs LQR on the EOG: wind, rotor speed, pitch, pitch rate with the bound (``tr``: SimResults ``nmpc``,
-    ``lqr`` and the pitch-rate bound ``rate`` [rad/s])."""
+    """The controllers on the EOG: wind, rotor speed, pitch, pitch rate with the bound (``tr``: SimResults ``nmpc``,
+    ``lqr`` and optionally ``pid``, ``rapc``; the pitch-rate bound ``rate`` [rad/s])."""
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     t = np.asarray(tr["nmpc"].time)
     axes[0].plot(t, tr["nmpc"]["wind"], "b-", lw=1)
     axes[0].set_ylabel("wind [m/s]")
-    for k, style in (("lqr", "k--"), ("nmpc", "r-")):
+    for k, style in (("pid", "g-"), ("lqr", "k--"), ("nmpc", "r-"), ("rapc", "m-.")):
+        if k not in tr:
+            continue
         r = tr[k]
         axes[1].plot(r.time, r["omega_r"], style, lw=1, label=k.upper())
         axes[2].plot(r.time, np.asarray(r["pitch"]) * _DEG, style, lw=1)

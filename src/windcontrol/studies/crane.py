@@ -9,7 +9,8 @@ Stages (each reports through ``progress``):
    blended like LQpmin); the stabilising-only LPV without x5 is kept as the reference row ``LPV (no x5)``.
 2. **fixed inertia** — a lever step and release at the nominal mass: pressures with and without the pmin
    state, step responses LQ/LQpmin/LQI/LQIreset (source Figs. 7.2, 7.3).
-3. **inertia range** — fixed LQIreset, LPV, gain-scheduled LQIreset and LPV (no x5): a lever step and release at five
+3. **inertia range** — fixed LQIreset, LPV, gain-scheduled LQIreset, LPV (no x5) and the open-loop original
+   system L90 (lever → valve openings, the baseline of the source's Fig. 7.8): a lever step and release at five
    constant masses over the range (settling, the load-pressure oscillation after the release and its damping
    estimated from the decay, cavitation, the plant's acceleration limit), a small step above the design mass,
    and a mass that changes during an operator-like lever sequence (Fig. 7.7).
@@ -41,6 +42,7 @@ from windcontrol.errors import ConfigError, require_positive
 from windcontrol.models.hydraulic import CraneSpec, load_crane, reference_pressures
 from windcontrol.sim import simulate_batch
 from windcontrol.studies import crane_control as cc
+from windcontrol.studies.crane_findings import L90, LPV_REF, findings
 
 __all__ = ["CraneSettings", "CraneResult", "STAGES", "run", "lever_sequence", "check_reference", "step_metrics",
            "release_oscillation", "accel_limit_t90", "x5_blend", "findings", "Designs", "design_all"]
@@ -49,7 +51,6 @@ log = logging.getLogger(__name__)
 
 STAGES = ("design", "fixed inertia", "inertia range", "estimators", "mass estimation", "report")
 DEG = math.pi / 180.0
-LPV_REF = "LPV (no x5)"  # the stabilising-only LPV without the lowest-pressure state, kept as a reference row
 
 
 @dataclass(frozen=True)
@@ -281,10 +282,12 @@ def accel_limit_t90(spec: CraneSpec, m: float, v_ref: float) -> float:
 
 
 def _params(spec: CraneSpec, s: CraneSettings, tables: tuple[Any, Any], reset: bool, v_ref: np.ndarray,
-            active: np.ndarray, x0: Sequence[float], m0: float, known: bool) -> cc.CraneParams:
+            active: np.ndarray, x0: Sequence[float], m0: float, known: bool, open_loop: bool = False
+            ) -> cc.CraneParams:
     lo, hi = spec.mass_range
     law = cc.CraneLawParams(tables[0], tables[1], jnp.asarray(s.p_c), jnp.asarray(1.0 if reset else 0.0),
-                            jnp.asarray(lo), jnp.asarray(hi), jnp.asarray(spec.u_max))
+                            jnp.asarray(lo), jnp.asarray(hi), jnp.asarray(spec.u_max),
+                            jnp.asarray(1.0 if open_loop else 0.0))
     ekf = cc.crane_ekf(spec, s.dt_ctrl, x0, m0, known_mass=known)
     return cc.CraneParams(law, ekf, spec.params, jnp.asarray(v_ref), jnp.asarray(active))
 
@@ -445,12 +448,12 @@ def inertia_range_study(spec: CraneSpec, s: CraneSettings, d: Designs) -> dict[s
     w_small = s.small_step_deg_s * DEG
     v_small, a_small = lever_sequence(n, s.dt_ctrl, [(0.0, 0.0), (0.5, w_small / ratio), (t_rel, 0.0)],
                                       s.lever_ramp)
-    names = ["fixed LQIreset", "LPV", "GS LQIreset", LPV_REF]
-    tabs = {k: d.tables["LQIreset" if k == "fixed LQIreset" else k] for k in names}
+    names = ["fixed LQIreset", "LPV", "GS LQIreset", LPV_REF, L90]
+    tabs = {k: d.tables["LQIreset" if k in ("fixed LQIreset", L90) else k] for k in names}
     ps, recs, keys = [], [], []
     for m in masses:
         for k in names:
-            ps.append(_params(spec, s, tabs[k], True, v_ref, active, _x0(spec, s), m, True))
+            ps.append(_params(spec, s, tabs[k], True, v_ref, active, _x0(spec, s), m, True, k == L90))
             recs.append(np.full(n, m))
             keys.append((k, m, s.step_deg_s))
     # small lever step (valves and pressures away from their limits) above the design mass
@@ -480,7 +483,7 @@ def inertia_range_study(spec: CraneSpec, s: CraneSettings, d: Designs) -> dict[s
     check_reference(spec, vq, s.dt_ctrl, _x0(spec, s)[2], "lever sequence")
     tq = np.arange(nq) * s.dt_ctrl
     mq = np.interp(tq, [0.0, 0.4 * s.sequence_time, 0.6 * s.sequence_time, s.sequence_time], [hi, lo, lo, hi])
-    ps = [_params(spec, s, tabs[k], True, vq, aq, _x0(spec, s), hi, True) for k in names]
+    ps = [_params(spec, s, tabs[k], True, vq, aq, _x0(spec, s), hi, True, k == L90) for k in names]
     rs = _run(spec, s, ps, [mq] * len(ps), s.sequence_time, s.seed + 2, _LOG)
     seq = {"time": rs.time.tolist(), "omega_ref": (vq * ratio).tolist(), "mass": mq.tolist()}
     seq_rows = []
@@ -588,113 +591,6 @@ class CraneResult:
         out["findings"] = self.findings
         out["settings"] = asdict(self.settings)
         return out
-
-
-def _pick(rows: list[dict[str, Any]], **kw: Any) -> dict[str, Any]:
-    hits = [r for r in rows if all(r.get(k) == v for k, v in kw.items())]
-    if len(hits) != 1:
-        raise KeyError(f"rows: expected one row with {kw}, found {len(hits)}")
-    return hits[0]
-
-
-def findings(res: CraneResult) -> list[dict[str, Any]]:
-    """The source's qualitative results as inequalities on the computed numbers (SPEC §7), one row each:
-    ``claim``, ``quantity`` (what is compared), ``value`` (the numbers), ``criterion`` and ``holds``."""
-    out: list[dict[str, Any]] = []
-
-    def add(claim: str, quantity: str, value: str, criterion: str, holds: bool) -> None:
-        out.append({"claim": claim, "quantity": quantity, "value": value, "criterion": criterion,
-                    "holds": bool(holds)})
-
-    fx, inr, des = res.fixed["rows"], res.inertia["rows"], res.design
-    lq, lqp = _pick(fx, controller="LQ"), _pick(fx, controller="LQpmin")
-    add("LQpmin avoids the cavitation of plain LQ (design mass, same step)",
-        "min pressure [bar], cavitation time [s]",
-        f"LQ {lq['p_min_bar']:.3g} bar / {lq['cavitation_s']:.3g} s; LQpmin {lqp['p_min_bar']:.3g} bar / "
-        f"{lqp['cavitation_s']:.3g} s", "LQ cavitates (> 0 s) and LQpmin stays above 1 bar",
-        lq["cavitation_s"] > 0.0 and lqp["cavitation_s"] == 0.0 and lqp["p_min_bar"] > 1.0)
-    masses = sorted({r["mass_kg"] for r in inr})
-    lo, hi, md = masses[0], masses[-1], des["m_design"]
-    f, g = _pick(inr, controller="fixed LQIreset", mass_kg=lo), _pick(inr, controller="GS LQIreset", mass_kg=lo)
-    pf = des["poles"]["fixed LQIreset"][0]
-    pn = des["poles"]["fixed LQIreset (no x5)"][0]
-    ratio = f["osc_first_bar"] / g["osc_first_bar"]
-    add("fixed LQIreset is badly damped at minimum inertia (lever released, non-linear plant)",
-        "load-pressure oscillation 0.5–1 s after release, fixed / GS; damping ratio estimated from the decay",
-        f"{f['osc_first_bar']:.3g} / {g['osc_first_bar']:.3g} bar = {ratio:.3g}x; ζ_est {f['osc_zeta']:.3g} at "
-        f"{f['osc_hz']:.3g} Hz (design model: ζ {pf['zeta_min']:.3g} at {pf['f_zeta_min_hz']:.3g} Hz; without the "
-        f"x5 blend spectral radius {pn['radius']:.4g})", "ratio > 10 and ζ_est < 0.1",
-        ratio > 10.0 and f["osc_zeta"] < 0.1)
-    lp, lr = des["lpv"], des["lpv_ref"]
-    lpv = {m: _pick(inr, controller="LPV", mass_kg=m) for m in masses}
-    ref = {m: _pick(inr, controller=LPV_REF, mass_kg=m) for m in masses}
-    gs = {m: _pick(inr, controller="GS LQIreset", mass_kg=m) for m in masses}
-    fixed = {m: _pick(inr, controller="fixed LQIreset", mass_kg=m) for m in masses}
-    add("LPV is stable over the whole range", "smallest vertex-LMI eigenvalue; worst spectral radius (affine "
-        "grid, exact grid; LPV with x5: both designs and their blends); settling time at each simulated mass "
-        "(LPV with x5 / LPV without)",
-        f"with x5: {min(lp['lmi_min_eig']):.3g}; {lp['affine_grid_worst_radius']:.5f}, "
-        f"{lp['exact_grid_worst_radius']:.5f}; without: {min(lr['lmi_min_eig']):.3g}; "
-        f"{lr['affine_grid_worst_radius']:.5f}, {lr['exact_grid_worst_radius']:.5f}; settling "
-        + ", ".join(f"{lpv[m]['settling_s']:.3g} / {ref[m]['settling_s']:.3g} s" for m in masses),
-        "LMI eig > 0, radii < 1, every settling time finite (both LPV designs)",
-        all(min(x["lmi_min_eig"]) > 0 and x["exact_grid_worst_radius"] < 1.0 and x["affine_grid_worst_radius"] < 1.0
-            for x in (lp, lr))
-        and all(math.isfinite(x[m]["settling_s"]) for m in masses for x in (lpv, ref)))
-    sr = [ref[m]["settling_s"] / gs[m]["settling_s"] for m in masses]
-    sx = [lpv[m]["settling_s"] / gs[m]["settling_s"] for m in masses]
-    add("LPV is slower than the gain-scheduled LQIreset at every mass (judged on the stabilising-only LPV, the "
-        "source's construction)", "settling time LPV / GS at " + ", ".join(f"{m:.3g}" for m in masses) + " kg",
-        "without x5: " + ", ".join(f"{x:.3g}" for x in sr) + "; with x5 (not judged): "
-        + ", ".join(f"{x:.3g}" for x in sx), "every ratio without x5 > 1.1", min(sr) > 1.1)
-    gr = max(p["radius"] for p in des["poles"]["GS LQIreset"])
-    add("the gain-scheduled LQIreset is stable and fast over the range",
-        "worst design-model spectral radius; settling time / acceleration limit t90 at each mass",
-        f"{gr:.4f}; " + ", ".join(f"{gs[m]['settling_s'] / gs[m]['t90_limit_s']:.3g}" for m in masses),
-        "radius < 1 and every settling time finite", gr < 1.0 and all(math.isfinite(gs[m]["settling_s"])
-                                                                       for m in masses))
-    add("the LPV with the lowest-pressure state x5 does not cavitate over the range (implementation result, "
-        "not a claim of the source)", "min pressure [bar] and cavitation time [s] at each mass, LPV with x5",
-        "; ".join(f"{m:.3g} kg: {lpv[m]['p_min_bar']:.3g} bar, {lpv[m]['cavitation_s']:.3g} s" for m in masses),
-        "every min pressure > 1 bar, no cavitation",
-        all(lpv[m]["p_min_bar"] > 1.0 and lpv[m]["cavitation_s"] == 0.0 for m in masses))
-    cav = [m for m in masses if ref[m]["cavitation_s"] > 0.0]
-    add("caveat: the LPV without x5 (reference) cavitates", "LPV (no x5) cavitation time [s] and min pressure "
-        "[bar] at each mass", "; ".join(f"{m:.3g} kg: {ref[m]['cavitation_s']:.3g} s, {ref[m]['p_min_bar']:.3g} bar"
-                                       for m in masses),
-        "reported, not claimed: LPV (no x5) cavitates at " + (", ".join(f"{m:.3g}" for m in cav) or "no") + " kg",
-        not cav)
-    ring = lpv[lo]["osc_first_bar"] / gs[lo]["osc_first_bar"]
-    add("caveat: the LPV with x5 is as fast as the GS LQIreset, and rings at minimum inertia after the release",
-        "settling LPV with x5 / GS (above); load-pressure oscillation 0.5–1 s after release at the minimum mass, "
-        "LPV with x5 / GS", f"{lpv[lo]['osc_first_bar']:.3g} / {gs[lo]['osc_first_bar']:.3g} bar = {ring:.3g}x "
-        f"(ζ_est {lpv[lo]['osc_zeta']:.3g} at {lpv[lo]['osc_hz']:.3g} Hz)",
-        "reported, not claimed: fine if the ratio < 3", ring < 3.0)
-    small = res.inertia.get("small_step_rows", [])
-    big = fixed[hi]["settling_s"] / gs[hi]["settling_s"]
-    txt = (f"{res.settings.step_deg_s:g} deg/s at {hi:.3g} kg: fixed {fixed[hi]['settling_s']:.3g} s, GS "
-           f"{gs[hi]['settling_s']:.3g} s (ratio {big:.3g}), acceleration limit t90 {gs[hi]['t90_limit_s']:.3g} s")
-    sm = [m for m in masses if m > md]
-    ratios = []
-    for m in sm:
-        a = _pick(small, controller="fixed LQIreset", mass_kg=m)
-        b = _pick(small, controller="GS LQIreset", mass_kg=m)
-        ratios.append(a["settling_s"] / b["settling_s"])
-        txt += (f"; {res.settings.small_step_deg_s:g} deg/s at {m:.3g} kg: fixed {a['settling_s']:.3g} s, GS "
-                f"{b['settling_s']:.3g} s")
-    add("fixed LQIreset is a bit slow above the design mass", "settling time fixed / GS above the design mass",
-        txt, "small step: every ratio > 1 (the large step is limited by the supply pressure for both)",
-        bool(ratios) and min(ratios) > 1.0)
-    if res.mass.get("rows"):
-        ekf = _pick(res.mass["rows"], estimator="EKF (mass state)")
-        rls = _pick(res.mass["rows"], estimator="RLS (variable forgetting)")
-        add("the EKF mass estimate converges and stays bounded where RLS drifts (poorly excited stretch)",
-            "mass error RMS while operated / max in the quiet stretch (EKF); quiet RMS RLS / EKF",
-            f"EKF {ekf['rms_active_pct']:.3g} % / {ekf['max_abs_quiet_pct']:.3g} %; RLS {rls['rms_quiet_pct']:.3g} % "
-            f"vs EKF {ekf['rms_quiet_pct']:.3g} %", "EKF < 20 % and < 20 %; RLS > 3x EKF",
-            ekf["rms_active_pct"] < 20.0 and ekf["max_abs_quiet_pct"] < 20.0
-            and rls["rms_quiet_pct"] > 3.0 * ekf["rms_quiet_pct"])
-    return out
 
 
 def _strip(d: dict[str, Any]) -> dict[str, Any]:

@@ -424,7 +424,8 @@ class CraneLawParams(NamedTuple):
     """State-feedback part: gain tables over ρ = 1/m (K (k, 2, 6)) for chamber 1 (``table``) and chamber 2
     (``table_b``) holding the lower pressure (equal tables without the x5 penalty), pressure level p_c [Pa],
     reset switch use_reset (1: LQIreset), mass limits [kg] for the scheduling value, largest opening
-    u_max [m²]."""
+    u_max [m²], and ``open_loop`` (1: the original open-loop system "L90" of the source's Fig. 7.8 — the lever
+    sets the valve openings directly, ``u1 = A1 v_ref / k``, ``u2 = −A2 v_ref / k``, no feedback)."""
 
     table: ScheduleTable
     table_b: ScheduleTable
@@ -433,6 +434,7 @@ class CraneLawParams(NamedTuple):
     m_lo: Any
     m_hi: Any
     u_max: Any
+    open_loop: Any = 0.0
 
 
 class CraneParams(NamedTuple):
@@ -499,8 +501,11 @@ class CraneController:
         act = jnp.where(law.use_reset > 0.5, active, 1.0)
         xi, u_s = state_feedback_step(K[:, :N_E], K[:, N_E:], Ci, jnp.zeros(N_E), jnp.zeros(2), -jnp.ones(2),
                                       jnp.ones(2), self.dt, state.xi, e, jnp.zeros(1), act, "reset")
+        # open loop (L90): the lever's velocity demand as the flows of both chambers, through the same ECU delay
+        u_ol = jnp.clip(jnp.stack([hyd.A1, -hyd.A2]) * v_r / hyd.k, -law.u_max, law.u_max)
+        u_new = jnp.where(law.open_loop > 0.5, u_ol, u_s * law.u_max)
         cmd = state.u_pending
-        return CraneState(est, xi, u_s * law.u_max, cmd), cmd
+        return CraneState(est, xi, u_new, cmd), cmd
 
 
 # ------------------------------------------------------------------------------------------------------

@@ -11,6 +11,8 @@ import numpy as np
 from windcontrol.models.hydraulic import CraneSpec
 from windcontrol.plotting.crane import fig_estimators, fig_inertia, fig_mass, fig_pressures, fig_sequence, fig_steps
 from windcontrol.report import Report
+from windcontrol.studies.crane_findings import fixed_lqireset_verdicts, l90_comparison
+from windcontrol.studies.findings import add_findings_table
 
 __all__ = ["fig_pressures", "fig_steps", "fig_estimators", "fig_mass", "fig_inertia", "fig_sequence",
            "write_report"]
@@ -21,15 +23,23 @@ DEG = np.pi / 180.0
 def write_report(res: Any, spec: CraneSpec, out: Path) -> Path:
     """Write ``report.html`` with every table and figure; returns its path."""
     rep = Report("Electro-hydraulic crane swing — estimation and control (Andersson & Majuri 2011)", Path(out))
-    rep.heading("Plant")
     rep.text(f"Plant file {spec.path.name}: {spec.spec.description}. Assumed (not in the source): "
              f"{', '.join(spec.spec.assumed)}. Equivalent mass range {spec.mass_range[0]:.3g}–"
-             f"{spec.mass_range[1]:.3g} kg; design mass {res.design['m_design']:.3g} kg.")
-    rep.heading("Findings: the source's results as inequalities")
-    rep.text("Each row: the claim, the numbers it is judged on, the criterion, and whether it holds on this run. "
-             "'caveat' rows report a shortcoming of this implementation rather than a claim of the source.")
-    rep.table([{k: ("yes" if v is True else "NO" if v is False else v) for k, v in r.items()}
-               for r in getattr(res, "findings", [])], "Findings", "findings.csv")
+             f"{spec.mass_range[1]:.3g} kg; design mass {res.design['m_design']:.3g} kg. 'caveat' rows of the "
+             "findings report a shortcoming of this implementation rather than a claim of the source.")
+    add_findings_table(rep, res.findings)
+    rep.heading("Fixed LQIreset at the minimum inertia: linear and non-linear verdicts")
+    rep.text("The source says the fixed LQIreset 'becomes unstable when reaching minimum inertia'. On the linear "
+             "design model with the gains as simulated (x5 blend) it is stable but badly damped; the same LQI "
+             "without the x5 blend is unstable; on the non-linear plant the load pressure rings after the release "
+             "and decays slowly (damping estimated from the decay).")
+    rep.table(fixed_lqireset_verdicts(res), "Fixed LQIreset at the minimum mass", "fixed_lqireset_verdicts.csv")
+    rep.heading("Against the original open-loop system L90 (cf. the source's Fig. 7.8)")
+    rep.text("L90: the lever sets both valve openings directly (u1 = A1·v_ref/k, u2 = −A2·v_ref/k, through the "
+             "same ECU delay), no feedback: pressure-compensated flow makes the piston follow the lever, and the "
+             "oil column's spring against the mass is left to the friction. The source's Fig. 7.8 is an "
+             "experiment with the estimated mass; here the same step and release run at the five known masses.")
+    rep.table(l90_comparison(res), "Residual oscillation and rise time against L90", "l90.csv")
     rep.heading("Designs")
     lp, lr = res.design["lpv"], res.design["lpv_ref"]
     rep.text("LPV (ρ = 1/m) with the lowest-pressure state x5: one ℓ2 design per x5 linearisation (input "
@@ -80,8 +90,9 @@ def write_report(res: Any, spec: CraneSpec, out: Path) -> Path:
             f"{r['p_min_bar']:.3g} bar at {r['mass_kg']:.3g} kg" for r in lpv_rows) + ". It is not slower than "
             "the gain-scheduled LQIreset (settling ratio LPV / GS " + ", ".join(
                 f"{r['settling_s'] / gs_rows[r['mass_kg']]['settling_s']:.3g}" for r in lpv_rows
-                if r["mass_kg"] in gs_rows) + "), so the source's 'LPV is slower' is judged on the reference "
-            "LPV (no x5); at the minimum mass it rings after the release (see the findings' caveat).")
+                if r["mass_kg"] in gs_rows) + "), so the source's 'LPV is stable but slightly slow' does not hold "
+            "for the study's LPV (findings); only the reference LPV (no x5) is slower. At the minimum mass the "
+            "LPV with x5 rings after the release (see the findings' caveat).")
     if cav_ref:
         rep.text("Caveat — the reference LPV (no x5) cavitates: its LMI synthesis certifies stability (spectral "
                  "radius bound) only and has no lowest-pressure state, so nothing keeps the expanding chamber's "

@@ -3,9 +3,15 @@ variants of the NREL 5-MW turbine, lifetime-weighted shaft-torque DELs in the fo
 Table 2, the number of experiments for 99 % confidence of a damper within 1 % of the best, and an HTML report.
 
 Each variant has a *design* model (what the manual damper is tuned on, and what the baseline controller is designed
-for) and a *real* turbine (what the experiments and the load evaluation run on). The manual damper comes from
-:func:`~windcontrol.control.damper.manual_tuning` on the design model linearised at the stage-4 wind; the automatic
-one from :func:`~windcontrol.studies.dtd_autotune.autotune` on the real turbine.
+for) and a *real* turbine (what the experiments and the load evaluation run on). The manual damper follows the
+source's manual procedure — a damper designed on the mathematical model of the turbine and then tuned by an engineer
+on that model — applied to the variant's own design model (:func:`manual_design`): model-based designs
+(:func:`~windcontrol.control.damper.manual_tuning`, the band-pass centred on the model's drive-train mode, the gain
+for each of a few target damping ratios), each simulated on the design model above rated, the one with the lowest
+gearbox-torque DEL kept — or none, if no damper beats "no damper" on the model. The automatic damper comes from
+:func:`~windcontrol.studies.dtd_autotune.autotune` on the real turbine. A manual damper that raises the real
+turbine's lifetime DEL above "no damper" is reported as a failed baseline and is never the reference of a
+comparison (the row says so; the automatic damper is then compared with "no damper").
 """
 
 from __future__ import annotations
@@ -24,13 +30,16 @@ from windcontrol.analysis.energy import rayleigh_pdf
 from windcontrol.analysis.fatigue import lifetime_del
 from windcontrol.control.baseline import baseline_controller
 from windcontrol.control.damper import DamperDesign, manual_tuning
-from windcontrol.errors import ConfigError, require_positive
+from windcontrol.errors import ConfigError, DesignError, require_positive
 from windcontrol.models.turbine import load_turbine
 from windcontrol.plotting import dtd as P
 from windcontrol.report import Report
 from windcontrol.studies import dtd_autotune as A
+from windcontrol.studies.dtd_autotune_findings import confidence_interval, experiments_for_confidence, findings
+from windcontrol.studies.findings import add_findings_table
 
-__all__ = ["Variant", "StudySettings", "StudyResult", "DEFAULT_VARIANTS", "experiments_for_confidence", "run"]
+__all__ = ["Variant", "StudySettings", "StudyResult", "DEFAULT_VARIANTS", "experiments_for_confidence", "run",
+           "manual_design"]
 
 log = logging.getLogger(__name__)
 STAGES = ("variants", "confidence", "report")
@@ -67,7 +76,8 @@ class StudySettings:
     wind_bins : tuple of float  mean winds of the lifetime DEL [m/s];  bin_width : float [m/s]
     v_mean : float  annual mean wind of the Rayleigh distribution [m/s] (IEC class I: 10 m/s)
     eval_seeds : int  turbulence seeds per bin [-];  eval_duration : float  [s]
-    manual_zeta : float  target damping ratio of the manual damper [-]
+    manual_zetas : tuple of float  target damping ratios of the manual designs the engineer tries on the model [-]
+    manual_seeds : int  turbulence seeds of the engineer's check on the design model (other than the evaluation's) [-]
     confidence_variant : int or None  variant index for the experiments-for-99 %-confidence statistic
     """
 
@@ -78,7 +88,8 @@ class StudySettings:
     v_mean: float = 10.0
     eval_seeds: int = 3
     eval_duration: float = 600.0
-    manual_zeta: float = 0.15
+    manual_zetas: tuple[float, ...] = (0.05, 0.1, 0.15, 0.25)
+    manual_seeds: int = 2
     confidence_variant: int | None = 3
 
     def __post_init__(self) -> None:
@@ -88,7 +99,11 @@ class StudySettings:
             raise ConfigError(f"wind_bins: expected positive mean winds [m/s], found {list(self.wind_bins)}")
         if isinstance(self.eval_seeds, bool) or not (isinstance(self.eval_seeds, int) and self.eval_seeds >= 2):
             raise ConfigError(f"eval_seeds: expected an integer ≥ 2 (paired statistics), found {self.eval_seeds!r}")
-        require_positive(self, ("bin_width", "v_mean", "eval_duration", "manual_zeta"))
+        require_positive(self, ("bin_width", "v_mean", "eval_duration"))
+        if not (self.manual_zetas and all(isinstance(z, int | float) and 0 < z < 1 for z in self.manual_zetas)):
+            raise ConfigError(f"manual_zetas: expected target damping ratios in (0, 1), found {self.manual_zetas!r}")
+        if isinstance(self.manual_seeds, bool) or not (isinstance(self.manual_seeds, int) and self.manual_seeds >= 1):
+            raise ConfigError(f"manual_seeds: expected a positive integer, found {self.manual_seeds!r}")
         cv = self.confidence_variant
         if cv is not None and not (isinstance(cv, int) and 0 <= cv < len(self.variants)):
             raise ConfigError(f"confidence_variant: expected None or an index below {len(self.variants)}, found {cv!r}")
@@ -109,6 +124,7 @@ class StudyResult:
     rows: list[dict[str, Any]] = field(default_factory=list)
     autotune: list[A.AutotuneResult] = field(default_factory=list)
     confidence: dict[str, Any] = field(default_factory=dict)
+    findings: list[dict[str, Any]] = field(default_factory=list)
     report_path: Path | None = None
 
 
@@ -116,38 +132,56 @@ def _turbine(base: Any, factors: tuple[tuple[str, float], ...]) -> Any:
     return base.with_params(**{k: getattr(base.params, k) * f for k, f in factors}) if factors else base
 
 
-def experiments_for_confidence(dels: np.ndarray, n_experiments: int, tolerance: float = 0.01,
-                               confidence: float = 0.99) -> tuple[int, float]:
-    """Experiments needed so that, with probability ``confidence``, at least one yields a damper whose DEL is
-    within ``tolerance`` of the best of the pool: n = ⌈ln(1 − c)/ln(1 − p)⌉, p the fraction of all
-    ``n_experiments`` (dropped ones count as failures) whose candidate is within the tolerance.
+def manual_design(design: Any, ctrl: Any, s: StudySettings) -> tuple[DamperDesign | None, dict[str, Any]]:
+    """The source's manual procedure on the variant's own design model (see the module docstring).
 
-    Parameters
-    ----------
-    dels : (k,) DEL of each candidate [N m];  n_experiments : int  experiments run (≥ k) [-]
+    Each target damping ratio of ``s.manual_zetas`` gives a model-based design (:func:`manual_tuning` on the design
+    model linearised at the stage-4 wind); every design and "no damper" run on the design model at the stage-4
+    wind for ``long_duration`` on ``manual_seeds`` records (seeds other than the evaluation's and the
+    auto-tuner's); the lowest power-mean gearbox-torque DEL (m = 3) wins.
 
     Returns
     -------
-    (n [-], p [-])
+    (the chosen design, or None when no damper beat "no damper" on the model; details for the report)
     """
-    d = np.asarray(dels, float)
-    if d.ndim != 1 or d.size == 0 or n_experiments < d.size:
-        raise ConfigError(f"dels: expected 1 … n_experiments={n_experiments} candidate DELs, found shape {d.shape}")
-    p = float(np.sum(d <= (1 + tolerance) * np.min(d)) / n_experiments)
-    n = 1 if p >= 1 else int(math.ceil(math.log(1 - confidence) / math.log(1 - p)))
-    return n, p
+    a = s.autotune
+    pd = design.plant("full")
+    x0, u0 = ctrl.initial_plant_state(pd, a.select_wind)
+    tried, zs = [], []
+    for z in s.manual_zetas:
+        try:
+            tried.append(manual_tuning(pd, x0, u0, [a.select_wind], a.dt_ctrl, zeta_target=float(z)))
+            zs.append(float(z))
+        except DesignError as exc:
+            log.warning("dtd manual design: target damping %g not reachable: %s", z, exc)
+    if not tried:
+        return None, {"zeta_targets": [], "model_del_kNm": [], "chosen": "no damper (no target reachable)"}
+    seeds = [a.seed * 100_000 + 60_000 + i for i in range(s.manual_seeds)]
+    dels, _ = A.evaluate(design, pd, ctrl, [None] + [m.design for m in tried], a.select_wind, a.long_duration,
+                         seeds, a)
+    pm = A._power_mean(dels)
+    k = int(np.argmin(pm))
+    info = {"zeta_targets": zs, "model_del_kNm": (pm / 1e3).tolist(), "omega_res": tried[0].omega_res,
+            "gains_MNms": [m.design.gain / 1e6 for m in tried],
+            "chosen": "no damper" if k == 0 else f"target ζ {zs[k - 1]:g}"}
+    return (None if k == 0 else tried[k - 1].design), info
+
+
+def _paired_t(x: np.ndarray, y: np.ndarray) -> float:
+    """Paired t statistic of x − y over the seeds [-]."""
+    diff = np.asarray(x) - np.asarray(y)
+    sd = float(np.std(diff, ddof=1))
+    return float(np.mean(diff) / (sd / math.sqrt(diff.size))) if sd > 0 else math.copysign(math.inf, np.mean(diff))
 
 
 def _variant(base: Any, v: Variant, s: StudySettings, weights: np.ndarray) -> tuple[dict[str, Any], Any, Any]:
     a = s.autotune
     design, real = _turbine(base, v.design), _turbine(base, v.real)
     ctrl = baseline_controller(design, dt=a.dt_ctrl)
-    pd = design.plant("full")
-    x0, u0 = ctrl.initial_plant_state(pd, a.select_wind)
-    man = manual_tuning(pd, x0, u0, [a.select_wind], a.dt_ctrl, zeta_target=s.manual_zeta)
+    man, man_info = manual_design(design, ctrl, s)
     res = A.autotune(real, ctrl, a)
     pr = real.plant("full")
-    designs: list[DamperDesign | None] = [None, man.design, res.best]
+    designs: list[DamperDesign | None] = [None, man, res.best]
     per_bin = []
     for j, wind in enumerate(s.wind_bins):
         seeds = [a.seed * 100_000 + 90_000 + 100 * j + i for i in range(s.eval_seeds)]
@@ -155,19 +189,30 @@ def _variant(base: Any, v: Variant, s: StudySettings, weights: np.ndarray) -> tu
         per_bin.append(dels)
     D = np.stack(per_bin, axis=1)  # (design, bin, seed)
     life = [lifetime_del(A._power_mean(D[i], axis=1), weights, 3.0) for i in range(3)]
-    # paired per-seed lifetime DELs (seed i of every bin) for the auto-vs-manual margin
-    paired = np.array([[lifetime_del(D[i, :, k], weights, 3.0) for k in range(s.eval_seeds)] for i in (1, 2)])
-    diff = paired[0] - paired[1]
-    sd = float(np.std(diff, ddof=1))
-    t = float(np.mean(diff) / (sd / math.sqrt(diff.size))) if sd > 0 else math.inf
+    # paired per-seed lifetime DELs (seed i of every bin): none, manual, auto
+    paired = np.array([[lifetime_del(D[i, :, k], weights, 3.0) for k in range(s.eval_seeds)] for i in range(3)])
+    failed = man is not None and life[1] > life[0]
+    ref = 0 if failed or man is None else 1  # a manual damper worse than none is never the reference
+    diff = paired[ref] - paired[2]
+    t = _paired_t(paired[ref], paired[2])
+    nan = math.nan
     row = {"variant": v.name, "no damper [kNm]": life[0] / 1e3, "manually tuned [kNm]": life[1] / 1e3,
-           "automatically tuned [kNm]": life[2] / 1e3, "load reduction [%]": 100 * (1 - life[2] / life[1]),
-           "auto < manual on seeds": f"{int(np.sum(diff > 0))}/{diff.size}", "paired t": t,
-           "manual ω [rad/s]": man.design.omega, "manual G [MN m s/rad]": man.design.gain / 1e6,
+           "automatically tuned [kNm]": life[2] / 1e3,
+           "manual baseline": ("FAILED: raises the DEL over no damper" if failed else
+                               "no damper (none beat it on the model)" if man is None else "ok"),
+           "reference": "no damper" if ref == 0 else "manual",
+           "load reduction [%]": 100 * (1 - life[2] / life[ref]),
+           "auto < reference on seeds": f"{int(np.sum(diff > 0))}/{diff.size}", "paired t": t,
+           "manual vs none paired t": _paired_t(paired[0], paired[1]) if man is not None else nan,
+           "manual choice": man_info["chosen"],
+           "manual ω [rad/s]": man.omega if man else nan, "manual ζ": man.zeta if man else nan,
+           "manual G [MN m s/rad]": man.gain / 1e6 if man else nan,
+           "manual model DELs [kNm] (none, ζ targets)": man_info["model_del_kNm"],
            "auto ω [rad/s]": res.best.omega, "auto ζ": res.best.zeta, "auto G [MN m s/rad]": res.best.gain / 1e6,
            "identified ω_res [rad/s] (median)": float(np.median([r.omega_res for r in res.identified if r.ok])),
            "experiments kept": f"{sum(r.ok for r in res.identified)}/{len(res.identified)}",
-           "stage-4 margin [%]": 100 * res.selection.margin}
+           "stage-4 margin [%]": 100 * res.selection.margin,
+           "seed DELs [kNm] (none, manual, auto)": (paired / 1e3).tolist()}
     return row, res, (real, pr, ctrl)
 
 
@@ -203,10 +248,15 @@ def run(settings: StudySettings, out: str | Path, progress: Callable[[str], None
         dels, _ = A.evaluate(real, pr, ctrl, [c.design for c in res.candidates], a.select_wind, a.long_duration,
                              seeds, a)
         pm = A._power_mean(dels)
-        n99, p = experiments_for_confidence(pm, len(res.experiments))
+        n_exp = len(res.experiments)
+        n99, p = experiments_for_confidence(pm, n_exp)
+        k = int(round(p * n_exp))
+        n_a, n_b, p_lo, p_hi = confidence_interval(k, n_exp)
         result.confidence = {"variant": s.variants[s.confidence_variant].name, "n_99": n99, "p_within_1pc": p,
-                             "candidate_dels": pm.tolist(), "n_experiments": len(res.experiments)}
+                             "k_within_1pc": k, "p_ci95": [p_lo, p_hi], "n_99_ci95": [n_a, n_b],
+                             "candidate_dels": pm.tolist(), "n_experiments": n_exp}
     done("confidence")
+    result.findings = findings(result.rows, result.autotune, result.confidence, s.eval_seeds)
     result.report_path = _write_report(result, out, weights)
     done("report")
     return result
@@ -215,14 +265,24 @@ def run(settings: StudySettings, out: str | Path, progress: Callable[[str], None
 def _write_report(result: StudyResult, out: Path, weights: np.ndarray) -> Path:
     s = result.settings
     rep = Report("Automatically tuned drive-train damper (Mathiopoulos & Watson): load study", out)
+    a = s.autotune
+    rep.text(f"{len(s.variants)} drive-train variant(s); {a.n_experiments} experiments of {a.exp_duration:g} s per "
+             f"variant (the source: about 60 for 99 % confidence); {s.eval_seeds} paired turbulence seeds per "
+             "wind bin. A claim on a difference holds only where a one-sided paired t-test over the seeds "
+             "resolves it at 95 %.")
+    add_findings_table(rep, result.findings)
     rep.heading("Lifetime-weighted shaft-torque DEL (cf. the source's Table 2)")
     rep.text(f"Inverse S-N slope 3; Rayleigh winds of mean {s.v_mean:g} m/s over bins {list(s.wind_bins)} m/s "
              f"(weights {np.round(weights / weights.sum(), 3).tolist()}); {s.eval_seeds} turbulence seeds × "
-             f"{s.eval_duration:g} s per bin, common to all dampers. Manual damper: model-based, tuned on the design "
-             f"model for ζ = {s.manual_zeta:g}; automatic: the four stages on the real turbine. Source: 0–5 % "
-             f"reduction with model = real turbine.")
-    keys = ["variant", "no damper [kNm]", "manually tuned [kNm]", "automatically tuned [kNm]", "load reduction [%]",
-            "auto < manual on seeds", "paired t"]
+             f"{s.eval_duration:g} s per bin, common to all dampers. Manual damper: the source's manual procedure "
+             f"on the variant's own design model — model-based designs for target damping ratios "
+             f"{list(s.manual_zetas)}, each checked in simulation on the design model at {a.select_wind:g} m/s "
+             f"({s.manual_seeds} records × {a.long_duration:g} s), the lowest DEL kept (or none, if none beats no "
+             "damper there). A manual damper that raises the real turbine's DEL over no damper is a failed baseline "
+             "and never the reference. Automatic: the four stages on the real turbine. Source: 0–5 % reduction "
+             "with model = real turbine.")
+    keys = ["variant", "no damper [kNm]", "manually tuned [kNm]", "automatically tuned [kNm]", "manual baseline",
+            "reference", "load reduction [%]", "auto < reference on seeds", "paired t"]
     rep.table([{k: r[k] for k in keys} for r in result.rows], "Lifetime-weighted DEL", csv_name="table2.csv")
     rep.table([{k: v for k, v in r.items() if k not in keys[1:]} for r in result.rows], "Damper details",
               csv_name="dampers.csv")
@@ -242,14 +302,18 @@ def _write_report(result: StudyResult, out: Path, weights: np.ndarray) -> Path:
         c = result.confidence
         rep.heading("Experiments for 99 % confidence")
         rep.text(f"Variant {c['variant']}: every candidate of its {c['n_experiments']} experiments run above rated; "
-                 f"a fraction p = {c['p_within_1pc']:.3f} of the experiments gives a damper within 1 % of the best "
-                 f"DEL, "
-                 f"so n = ⌈ln 0.01 / ln(1 − p)⌉ = {c['n_99']} experiments give 99 % confidence of one such damper "
-                 f"(source: about 60).")
+                 f"a fraction p = {c['p_within_1pc']:.3f} ({c['k_within_1pc']}/{c['n_experiments']}; 95 % "
+                 f"Clopper–Pearson interval {c['p_ci95'][0]:.3f}–{c['p_ci95'][1]:.3f}) of the experiments gives a "
+                 f"damper within 1 % of the best DEL of the pool, so n = ⌈ln 0.01 / ln(1 − p)⌉ = {c['n_99']} "
+                 f"experiments (95 % interval {c['n_99_ci95'][0]}–{c['n_99_ci95'][1]}) give 99 % confidence of one "
+                 "such damper (source: about 60). The best of the pool stands in for the source's best damper of "
+                 "infinitely many experiments.")
     rep.settings({"seed": s.autotune.seed, **{f"autotune.{k}": str(v) for k, v in s.autotune.as_dict().items()},
                   "variants": "; ".join(f"{v.name}: design {dict(v.design)}, real {dict(v.real)}" for v in s.variants),
-                  "eval_seeds": s.eval_seeds, "eval_duration": s.eval_duration})
-    (out / "results.json").write_text(json.dumps({"rows": result.rows, "confidence": result.confidence,
-                                                  "autotune": [a.summary() for a in result.autotune]},
+                  "eval_seeds": s.eval_seeds, "eval_duration": s.eval_duration,
+                  "manual_zetas": str(list(s.manual_zetas)), "manual_seeds": s.manual_seeds})
+    (out / "results.json").write_text(json.dumps({"findings": result.findings, "rows": result.rows,
+                                                  "confidence": result.confidence,
+                                                  "autotune": [r.summary() for r in result.autotune]},
                                                  default=float, indent=1))
     return rep.write()

@@ -27,7 +27,8 @@ from windcontrol.models import wind as windmod
 from windcontrol.models.turbine import Turbine
 from windcontrol.sim import ActuatorLimits, simulate, simulate_batch
 
-__all__ = ["degraded_turbine", "nmpc_vs_lqr_eog", "rapc_comparison", "regulation_error", "tune_pid"]
+__all__ = ["degraded_turbine", "nmpc_vs_lqr_eog", "rapc_comparison", "regulation_error", "tune_pid",
+           "optimised_pid", "double_eog", "double_eog_comparison"]
 
 _LOG = ["omega_r", "omega_g", "pitch", "tower_v", "torque_gen_cmd", "pitch_cmd", "wind", "power"]
 
@@ -90,8 +91,8 @@ def nmpc_vs_lqr_eog(turbine: Turbine, *, v_hub: float = 15.0, duration: float = 
 
 def rapc_comparison(turbine: Turbine, *, off_design: Turbine | None = None, v_mean: float = 16.0,
                     duration: float = 60.0, seed: int = 1, settings: mpc.RAPCSettings | None = None,
-                    dt_plant: float = 0.01, with_pid: bool = True, pid_settings: BaselineSettings | None = None
-                    ) -> dict[str, Any]:
+                    dt_plant: float = 0.01, with_pid: bool = True, pid_settings: BaselineSettings | None = None,
+                    pid_controller: Any = None) -> dict[str, Any]:
     """RAPC, its reference LQR and the baseline PID on the same turbulent wind (Kaimal, class B).
 
     Parameters
@@ -102,6 +103,7 @@ def rapc_comparison(turbine: Turbine, *, off_design: Turbine | None = None, v_me
     settings : RAPCSettings, optional;  with_pid : also run the baseline controller (PID)
     pid_settings : BaselineSettings, optional  the PID's tuning (default: :func:`tune_pid` on the nominal turbine at
         ``v_mean`` with the tuning seeds ``seed + 100``, ``seed + 101``: other records than the evaluation's)
+    pid_controller : optional  the PID controller itself (e.g. :func:`optimised_pid`'s); replaces ``pid_settings``
 
     Returns
     -------
@@ -123,11 +125,13 @@ def rapc_comparison(turbine: Turbine, *, off_design: Turbine | None = None, v_me
     w_r = turbine.operation.rated_rotor_speed
     t_half = 0.5 * duration
     if with_pid:
-        if pid_settings is None:
-            pid_settings, _ = tune_pid(turbine, v_mean=v_mean, duration=duration, seeds=(seed + 100, seed + 101),
-                                       dt_plant=dt_plant)
-        pid = baseline_controller(turbine, dt=0.01, settings=pid_settings)
-        out["pid_settings"] = pid_settings
+        pid = pid_controller
+        if pid is None:
+            if pid_settings is None:
+                pid_settings, _ = tune_pid(turbine, v_mean=v_mean, duration=duration, seeds=(seed + 100, seed + 101),
+                                           dt_plant=dt_plant)
+            pid = baseline_controller(turbine, dt=0.01, settings=pid_settings)
+            out["pid_settings"] = pid_settings
         out["pid"] = simulate(plant, pid, w, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, actuators=lim,
                               log=_LOG)
         out["err_pid"] = regulation_error(out["pid"], w_r, t_from=t_half)
@@ -201,3 +205,84 @@ def _run_rapc(plant: Any, ctrl: mpc.RAPCController, w: Any, duration: float, dt_
     r.metadata["pred_err_aug"] = np.asarray(ea)
     r.metadata["pred_err_ref"] = np.asarray(er)
     return r
+
+
+def optimised_pid(turbine: Turbine, *, v_mean: float = 16.0, duration: float = 60.0, seeds: Any = (101, 102),
+                  de_popsize: int = 5, de_maxiter: int = 6, local_maxiter: int = 15) -> tuple[Any, Any]:
+    """Bottasso's wind-scheduled PID optimised on the comparison's criterion with the package's optimiser
+    (:func:`windcontrol.control.pitch.optimize_pid`: differential evolution, then L-BFGS-B on exact gradients).
+
+    The regulation error (:func:`regulation_error`) weighs the rotor-speed error and the tower-top motion; the
+    optimiser's cost terms closest to it are its mean squared speed error and its tower fore-aft DEL (m = 4,
+    from the tower-top displacement), weighted equally (``CostWeights(tower=1, blade=0, speed=1, pitch_rate=0,
+    power=0)``; each term normalised by the pole-placement PI's, as the optimiser does). Kaimal class B at
+    ``v_mean`` [m/s] on the tuning ``seeds`` (other records than the evaluation's), ``duration`` [s] evaluated
+    after a 10 s transient.
+
+    Returns
+    -------
+    (controller :class:`~windcontrol.control.pitch.WindScheduledPID`, the :class:`PIDOptimisation`)
+    """
+    from windcontrol.control import pitch
+
+    w = pitch.CostWeights(tower=1.0, blade=0.0, speed=1.0, pitch_rate=0.0, power=0.0)
+    opt = pitch.optimize_pid(turbine, [float(v_mean)], seeds=tuple(int(k) for k in seeds), duration=duration,
+                             discard=10.0, weights=w, de_popsize=de_popsize, de_maxiter=de_maxiter,
+                             local_maxiter=local_maxiter, compare_local=False, turbulence_class="B")
+    return pitch.wind_scheduled_pid(turbine, opt.gains, dt=0.01), opt
+
+
+_T_EOG = 10.5  # IEC EOG length [s]
+
+
+def double_eog(turbine: Turbine, v_hub: float, t_gust: float, duration: float, dt: float) -> Any:
+    """Two consecutive IEC EOGs (class I B) at hub height: the second starts when the first ends (``t_gust`` [s]
+    and ``t_gust`` + 10.5 s) — the source's "two consecutive EOG1-13" case."""
+    if duration < t_gust + 2 * _T_EOG:
+        raise ConfigError(f"duration: expected at least t_gust + 21 s = {t_gust + 2 * _T_EOG:g} s (two gusts), "
+                          f"found {duration:g} s")
+    args = (v_hub, "B", "I", 2 * turbine.radius, turbine.hub_height)
+    a = windmod.eog(*args, t_gust, duration, dt)
+    b = windmod.eog(*args, t_gust + _T_EOG, duration, dt)
+    return windmod.WindSeries(dt, np.asarray(a.values) + np.asarray(b.values) - float(v_hub), name="wind",
+                              meta={"model": "two consecutive eog", "v_hub": float(v_hub),
+                                    "t_start": float(t_gust), "period": _T_EOG})
+
+
+def double_eog_comparison(turbine: Turbine, pid: Any, *, v_hub: float = 15.0, duration: float = 30.0,
+                          t_gust: float = 5.0, bounds: mpc.InputBounds | None = None,
+                          nmpc_settings: mpc.NMPCSettings | None = None, rapc_settings: mpc.RAPCSettings | None = None,
+                          dt_plant: float = 0.01) -> dict[str, Any]:
+    """PID, the reference LQR, NMPC and RAPC on two consecutive EOGs (:func:`double_eog`), nominal turbine.
+
+    Every controller's commands stay within the same bounds (``bounds``: the NMPC's, default the turbine's): the
+    NMPC and its reference LQR respect them by design and run without actuator limits in the loop (so that their
+    own commands can be checked, as in :func:`nmpc_vs_lqr_eog`); the PID and RAPC run through the turbine's
+    actuator limits with the pitch rate bounded to ``bounds``', so none gains from a faster actuator.
+
+    Returns
+    -------
+    dict: SimResults ``pid``, ``lqr``, ``nmpc``, ``rapc``; ``cost`` {name: :func:`~windcontrol.control.mpc.
+    tracking_cost` dict, on the LQR's weights and trims}; ``regulation`` {name: :func:`regulation_error`}
+    over the whole run.
+    """
+    import dataclasses
+
+    b = bounds or mpc.InputBounds.for_turbine(turbine)
+    ctrl = mpc.nmpc(turbine, nmpc_settings or mpc.NMPCSettings(), bounds=b)
+    rap = mpc.rapc(turbine, rapc_settings or mpc.RAPCSettings())
+    w = double_eog(turbine, v_hub, t_gust, duration, dt_plant)
+    plant = turbine.plant("full")
+    lim = ActuatorLimits.for_turbine(turbine)
+    lim = dataclasses.replace(lim, rate={**dict(lim.rate), "pitch_cmd": float(np.asarray(b.rate)[1])})
+    log = _LOG + ["pitch_rate"]
+    out: dict[str, Any] = {}
+    for name, c, act in (("pid", pid, lim), ("lqr", ctrl.reference, None), ("nmpc", ctrl, None),
+                         ("rapc", rap, lim)):
+        out[name] = simulate(plant, c, w, duration=duration, dt_plant=dt_plant, actuators=act, log=log)
+    w_r = turbine.operation.rated_rotor_speed
+    out["cost"] = {k: mpc.tracking_cost(out[k], ctrl) for k in ("pid", "lqr", "nmpc", "rapc")}
+    out["regulation"] = {k: regulation_error(out[k], w_r) for k in ("pid", "lqr", "nmpc", "rapc")}
+    out["wind"] = w
+    out["controller"] = ctrl
+    return out

@@ -1,0 +1,156 @@
+"""The damper auto-tuning study's findings (Mathiopoulos & Watson): the source's claims judged on the study's
+numbers, in the shared shape of :mod:`windcontrol.studies.findings`; and the experiments-for-confidence statistic
+with its uncertainty.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import scipy.stats
+
+from windcontrol.errors import ConfigError
+from windcontrol.studies.findings import NOT_ATTEMPTED, finding
+
+__all__ = ["SRC", "experiments_for_confidence", "confidence_interval", "resolved", "findings"]
+
+SRC = "Mathiopoulos & Watson"
+
+
+def experiments_for_confidence(dels: np.ndarray, n_experiments: int, tolerance: float = 0.01,
+                               confidence: float = 0.99) -> tuple[int, float]:
+    """Experiments needed so that, with probability ``confidence``, at least one yields a damper whose DEL is
+    within ``tolerance`` of the best of the pool: n = ⌈ln(1 − c)/ln(1 − p)⌉, p the fraction of all
+    ``n_experiments`` (dropped ones count as failures) whose candidate is within the tolerance.
+
+    Parameters
+    ----------
+    dels : (k,) DEL of each candidate [N m];  n_experiments : int  experiments run (≥ k) [-]
+
+    Returns
+    -------
+    (n [-], p [-])
+    """
+    d = np.asarray(dels, float)
+    if d.ndim != 1 or d.size == 0 or n_experiments < d.size:
+        raise ConfigError(f"dels: expected 1 … n_experiments={n_experiments} candidate DELs, found shape {d.shape}")
+    p = float(np.sum(d <= (1 + tolerance) * np.min(d)) / n_experiments)
+    return _n_for(p, confidence), p
+
+
+def _n_for(p: float, confidence: float) -> int:
+    if p >= 1:
+        return 1
+    if p <= 0:
+        return 2**31 - 1
+    return int(math.ceil(math.log(1 - confidence) / math.log(1 - p)))
+
+
+def confidence_interval(k: int, n: int, confidence: float = 0.99, level: float = 0.95) -> tuple[int, int, float,
+                                                                                                  float]:
+    """Uncertainty of the experiment count: the Clopper–Pearson interval (``level``) of p from ``k`` good
+    experiments out of ``n``, and the experiment counts at its ends.
+
+    Returns
+    -------
+    (n at the upper p [-], n at the lower p [-], p_lo [-], p_hi [-])
+    """
+    a = 1.0 - level
+    p_lo = float(scipy.stats.beta.ppf(a / 2, k, n - k + 1)) if k > 0 else 0.0
+    p_hi = float(scipy.stats.beta.ppf(1 - a / 2, k + 1, n - k)) if k < n else 1.0
+    return _n_for(p_hi, confidence), _n_for(p_lo, confidence), p_lo, p_hi
+
+
+def resolved(t: float, n: int, level: float = 0.95) -> tuple[bool, float]:
+    """Whether a paired t statistic over ``n`` seeds resolves a positive difference (one-sided, ``level``);
+    returns (resolved, the critical value)."""
+    crit = float(scipy.stats.t.ppf(level, n - 1))
+    return bool(t > crit), crit
+
+
+def _row_claim(r: dict[str, Any], n_seeds: int) -> tuple[Any, str, str]:
+    """(holds, value, reason) of 'auto beats the reference' for one variant row."""
+    ok, crit = resolved(r["paired t"], n_seeds)
+    better = r["automatically tuned [kNm]"] < (r["manually tuned [kNm]"] if r["reference"] == "manual"
+                                               else r["no damper [kNm]"])
+    value = (f"manual {r['manually tuned [kNm]']:.4g}, auto {r['automatically tuned [kNm]']:.4g}, none "
+             f"{r['no damper [kNm]']:.4g} kNm; reduction vs {r['reference']} {r['load reduction [%]']:+.2f} %, lower "
+             f"on {r['auto < reference on seeds']} seeds, paired t {r['paired t']:.3g} (critical {crit:.3g})")
+    if r["reference"] != "manual":
+        return False, value, (f"no valid manual baseline ({r['manual baseline']}); the automatic damper is "
+                              f"compared with no damper instead")
+    if not better:
+        return False, value, "the automatic damper's lifetime DEL is above the manual one's"
+    if not ok:
+        return False, value, f"auto lower, but not resolved with {n_seeds} paired seeds at 95 % (one-sided)"
+    return True, value, ""
+
+
+def findings(rows: list[dict[str, Any]], autotune: list[Any], confidence: dict[str, Any],
+             n_seeds: int) -> list[dict[str, Any]]:
+    """One row per claim (see the module docstring); ``rows`` are the study's per-variant rows."""
+    out: list[dict[str, Any]] = []
+    for r in rows:
+        name = r["variant"]
+        holds, value, reason = _row_claim(r, n_seeds)
+        same = "real" not in name
+        claim = ("the automatically tuned damper beats the manually tuned one even when the model equals the real "
+                 f"turbine ({name})" if same else
+                 f"the automatically tuned damper beats the manually tuned one when the real turbine differs "
+                 f"from the design model ({name})")
+        src = ("§3 Results, Table 2" if same else
+               "§1 Introduction and §3 (a damper that suits the turbine regardless of the model)")
+        out.append(finding(claim, f"{SRC}, {src}", "lifetime-weighted gearbox-torque DEL (m = 3) [kNm]", value,
+                           "auto < manual, resolved by a one-sided paired t-test at 95 %", holds, reason))
+    failed = [r["variant"] for r in rows if r["manual baseline"].startswith("FAILED")]
+    out.append(finding("a drive-train damper reduces the drive-train fatigue loads (every manual damper is a valid "
+                       "baseline: none raises the DEL over no damper)", f"{SRC}, §1 Introduction",
+                       "lifetime DEL manual / no damper per variant",
+                       "; ".join(f"{r['variant']}: {r['manually tuned [kNm]'] / r['no damper [kNm]']:.3f} "
+                                 f"({r['manual choice']})" for r in rows),
+                       "every ratio ≤ 1", not failed,
+                       f"failed baseline(s), not used as the reference: {', '.join(failed)}"))
+    ratios, kinds = [], {"prbs": [], "chirp": []}
+    for a in autotune:
+        kept = [e for e in a.experiments if e.ok]
+        if kept:
+            ratios.append(max(e.del_shaft for e in kept) / a.ref_del)
+        by_idx = {e.index: e.kind for e in a.experiments}
+        for i in a.identified:
+            if i.ok:
+                kinds[by_idx[i.index]].append(i.omega_res)
+    out.append(finding("the experiments add little fatigue: their gearbox-torque DEL stays below normal power "
+                       "production's", f"{SRC}, §2.1, Fig. 2", "largest experiment DEL / normal-operation DEL "
+                       "(kept experiments, per variant)", ", ".join(f"{x:.3g}" for x in ratios), "every ratio < 1",
+                       bool(ratios) and max(ratios) < 1.0, "an experiment's DEL reaches normal operation's"))
+    sp = {k: (float(np.std(v, ddof=1)) if len(v) > 1 else math.nan) for k, v in kinds.items()}
+    have = all(math.isfinite(v) for v in sp.values())
+    out.append(finding("PRBS experiments give more consistent results than chirps", f"{SRC}, §2.1",
+                       "spread (std) of the identified resonance over the kept experiments [rad/s], all variants",
+                       f"PRBS {sp['prbs']:.3g} ({len(kinds['prbs'])}), chirp {sp['chirp']:.3g} ({len(kinds['chirp'])})",
+                       "PRBS std < chirp std", (sp["prbs"] < sp["chirp"]) if have else NOT_ATTEMPTED,
+                       "fewer than two kept experiments of a kind" if not have else
+                       "the chirp experiments identify the resonance as consistently here"))
+    if confidence:
+        c = confidence
+        n_lo, n_hi = c["n_99_ci95"]
+        holds: Any = c["n_99"] <= 60 and n_hi <= 60
+        reason = ""
+        if c["n_99"] > 60:
+            reason = f"{c['n_99']} experiments needed here, more than the source's 60"
+        elif n_hi > 60:
+            reason = (f"not resolved with {c['n_experiments']} experiments: the 95 % interval of the count reaches "
+                      f"{n_hi}")
+        out.append(finding("about 60 experiments give 99 % confidence of a damper within 1 % of the best",
+                           f"{SRC}, §3 Results", "experiments for 99 % confidence, n = ⌈ln 0.01 / ln(1 − p)⌉, p the "
+                           "fraction of experiments whose damper is within 1 % of the pool's best DEL",
+                           f"{c['n_99']} (95 % interval {n_lo}–{n_hi}; p = {c['p_within_1pc']:.3f}, "
+                           f"{c['k_within_1pc']}/{c['n_experiments']} experiments, variant {c['variant']})",
+                           "n ≤ 60, also at the interval's upper end", holds, reason))
+    else:
+        out.append(finding("about 60 experiments give 99 % confidence of a damper within 1 % of the best",
+                           f"{SRC}, §3 Results", "experiments for 99 % confidence", "not computed",
+                           "n ≤ 60", NOT_ATTEMPTED, "the confidence statistic was switched off (confidence_variant)"))
+    return out

@@ -13,6 +13,7 @@ import pytest
 from windcontrol.errors import ConfigError
 from windcontrol.models.hydraulic import load_crane
 from windcontrol.studies import crane
+from windcontrol.studies.findings import check_findings
 
 
 @pytest.fixture(scope="module")
@@ -93,9 +94,19 @@ def test_report_numbers_and_findings(result):
         assert (out / f).exists(), f
     saved = json.loads((out / "results.json").read_text())
     assert saved["findings"] == result.findings
-    claims = [r for r in result.findings if not r["claim"].startswith("caveat")]
-    assert len(claims) >= 7
-    assert all(r["holds"] for r in claims), [r["claim"] for r in claims if not r["holds"]]
+    rows = check_findings(saved["findings"])  # the shared shape: every key, a source, a reason where it fails
+    assert all(r["source"].startswith("Andersson & Majuri 2012, §") for r in rows)
+    claims = [r for r in rows if not r["claim"].startswith("caveat")]
+    assert len(claims) >= 11
+    # the source's claims this study finds NOT to hold, each with its numbers and a reason (tests below)
+    expected_no = {"fixed LQIreset becomes unstable at minimum inertia — linear design model, gains as simulated",
+                   "fixed LQIreset becomes unstable at minimum inertia — non-linear plant",
+                   "LPV is stable but slightly slower than the gain-scheduled LQIreset — the study's LPV (with x5)"}
+    assert {r["claim"] for r in claims if r["holds"] is not True} == expected_no
+    for r in rows:
+        assert r["holds"] is True or r["reason"], r
+    # the findings table is the report's first table
+    assert html.index("Findings: the source") < html.index("Designs")
 
 
 def test_fixed_lqireset_badly_damped_at_minimum_inertia(result):
@@ -130,6 +141,61 @@ def test_fixed_lqireset_badly_damped_at_minimum_inertia(result):
     # and it is specific to the minimum mass: at the design mass the fixed gain is the scheduled gain
     fd = _row(rows, controller="fixed LQIreset", mass_kg=md)
     assert fd["osc_first_bar"] < 0.5 * f["osc_first_bar"]
+
+
+def test_fixed_lqireset_linear_and_nonlinear_verdicts_side_by_side(result):
+    """Source: unstable at minimum inertia. The report's side-by-side table: linear design model with the gains
+    as simulated — stable, badly damped; the same LQI without the x5 blend — unstable; non-linear plant — a
+    decaying oscillation (0 < ζ_est < 0.1 near 14.5 Hz): badly damped, not unstable. The two 'becomes unstable'
+    findings do not hold, with those numbers in their value and a reason."""
+    from windcontrol.studies.crane_findings import fixed_lqireset_verdicts
+
+    v = {r["model"].split(",")[0] + ("" if "without" not in r["model"] else " no x5"): r
+         for r in fixed_lqireset_verdicts(result)}
+    lin, plain, nl = (v["linear design model"], v["linear design model no x5"],
+                      v["non-linear plant (decay after the release)"])
+    assert lin["spectral_radius"] < 1.0 and lin["verdict"] == "badly damped"
+    assert plain["spectral_radius"] > 1.0 and plain["verdict"] == "unstable"
+    assert 0.0 < nl["zeta"] < 0.1 and nl["verdict"] == "badly damped"
+    assert 8.0 < nl["f_hz"] < 25.0
+    out = result.report_path.parent
+    assert (out / "fixed_lqireset_verdicts.csv").exists()
+    assert "linear and non-linear verdicts" in result.report_path.read_text()
+    f = {r["claim"]: r for r in result.findings}
+    a = f["fixed LQIreset becomes unstable at minimum inertia — linear design model, gains as simulated"]
+    b = f["fixed LQIreset becomes unstable at minimum inertia — non-linear plant"]
+    assert a["holds"] is False and f"{lin['spectral_radius']:.4g}" in a["value"] and "badly damped" in a["reason"]
+    assert b["holds"] is False and f"{nl['zeta']:.3g}" in b["value"] and "not unstable" in b["reason"]
+
+
+def test_open_loop_l90_baseline(result):
+    """The original system of the source's Fig. 7.8 (lever → valve openings, no feedback), same step and release
+    at every mass. After the release the L90 keeps swinging (the oil column's
+    spring against the mass, below the 4 Hz band of the load-pressure measure: observed 2.1–5.6 deg/s RMS from
+    1 s after the release) where the GS LQIreset and the LPV settle: their residual swing is under a third of
+    L90's at every mass — the source's 'all the controllers damp the system much better than L90' — and their
+    rise time within 1.5x of L90's (observed 1.09–1.35x): 'the response is not affected'."""
+    from windcontrol.studies.crane_findings import L90, l90_comparison
+
+    rows = result.inertia["rows"]
+    md = result.design["m_design"]
+    ol = [r for r in rows if r["controller"] == L90]
+    assert len(ol) == 5
+    assert md in {r["mass_kg"] for r in ol}
+    cmp = l90_comparison(result)
+    for c in cmp:
+        o = _row(rows, controller=L90, mass_kg=c["mass_kg"])
+        g = _row(rows, controller="GS LQIreset", mass_kg=c["mass_kg"])
+        assert c["GS LQIreset residual / L90"] == pytest.approx(g["residual_deg_s"] / o["residual_deg_s"], rel=1e-12)
+        assert c["GS LQIreset residual / L90"] < 1 / 3 and c["LPV residual / L90"] < 1 / 3, c
+        assert c["GS LQIreset rise / L90"] < 1.5 and c["LPV rise / L90"] < 1.5, c
+        assert o["residual_deg_s"] > 1.0  # the open loop really swings (observed ≥ 2.1 deg/s)
+    f = {r["claim"]: r for r in result.findings}
+    row = f["the controllers damp the swing much better than the original open-loop system L90"]
+    assert row["holds"] is True and row["source"].endswith("Fig. 7.8")
+    assert f["the response to the driver is not affected (against L90)"]["holds"] is True
+    assert (result.report_path.parent / "l90.csv").exists()
+    assert L90 in {r["controller"] for r in result.inertia["sequence_rows"]}
 
 
 def test_lpv_certified_and_stable_everywhere(result):
@@ -170,7 +236,22 @@ def test_lpv_slower_than_gain_scheduled(result):
         assert lpv["rise_s"] > 1.1 * gs["rise_s"], m
         assert math.isfinite(gs["settling_s"]) and gs["residual_deg_s"] < 0.5
     row = [r for r in result.findings if r["claim"].startswith("LPV is slower")]
-    assert len(row) == 1 and row[0]["holds"] and "with x5 (not judged)" in row[0]["value"]
+    assert len(row) == 1 and row[0]["holds"] and "reference design" in row[0]["claim"]
+
+
+def test_main_lpv_judged_against_the_scheduled_lqireset(result):
+    """'LPV stable but slightly slow', judged on the study's own LPV (with x5), not on the degraded reference:
+    the verdict follows from the settling ratios LPV / GS recomputed here (criterion: every ratio in (1.1, 3));
+    observed 0.96–1.0, so it does not hold, and the reason says the study's LPV is as fast."""
+    rows = result.inertia["rows"]
+    masses = sorted({r["mass_kg"] for r in rows})
+    ratios = [_row(rows, controller="LPV", mass_kg=m)["settling_s"] / _row(rows, controller="GS LQIreset",
+                                                                          mass_kg=m)["settling_s"] for m in masses]
+    row = {r["claim"]: r for r in result.findings}[
+        "LPV is stable but slightly slower than the gain-scheduled LQIreset — the study's LPV (with x5)"]
+    assert row["holds"] is (min(ratios) > 1.1 and max(ratios) < 3.0)
+    assert row["value"] == ", ".join(f"{x:.3g}" for x in ratios)
+    assert row["holds"] is False and "as fast as" in row["reason"]
 
 
 def test_lpv_x5_does_not_cavitate_where_lpv_without_x5_does(result):

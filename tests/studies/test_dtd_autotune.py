@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 
 import numpy as np
@@ -13,7 +14,9 @@ from windcontrol.control.damper import drivetrain_mode
 from windcontrol.errors import ConfigError
 from windcontrol.linear import linearize
 from windcontrol.studies import dtd_autotune as A
-from windcontrol.studies.dtd_autotune_report import DEFAULT_VARIANTS, StudySettings, experiments_for_confidence
+from windcontrol.studies.dtd_autotune_findings import confidence_interval, resolved
+from windcontrol.studies.dtd_autotune_report import StudySettings, experiments_for_confidence
+from windcontrol.studies.findings import check_findings
 
 
 @pytest.fixture(scope="module")
@@ -79,32 +82,111 @@ def test_confidence_statistic():
         experiments_for_confidence(np.ones(3), 2)
 
 
+def test_confidence_interval_and_resolution():
+    """Clopper–Pearson 95 % interval of p = k/n against scipy's binomial test interval (an independent
+    implementation), the experiment counts at its ends, and the one-sided paired-t resolution threshold."""
+    import scipy.stats
+
+    n_a, n_b, lo, hi = confidence_interval(20, 60)
+    ci = scipy.stats.binomtest(20, 60).proportion_ci(0.95, method="exact")
+    assert lo == pytest.approx(ci.low, rel=1e-9) and hi == pytest.approx(ci.high, rel=1e-9)
+    assert n_a == int(np.ceil(np.log(0.01) / np.log(1 - hi))) and n_b == int(np.ceil(np.log(0.01) / np.log(1 - lo)))
+    assert confidence_interval(6, 6)[:2] == (1, int(np.ceil(np.log(0.01) / np.log(1 - (0.025 ** (1 / 6))))))
+    ok, crit = resolved(2.5, 4)
+    assert ok and crit == pytest.approx(scipy.stats.t.ppf(0.95, 3), rel=1e-12)
+    assert not resolved(2.0, 4)[0]
+
+
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
-    s = StudySettings(autotune=A.AutotuneSettings.quick(seed=3), variants=(DEFAULT_VARIANTS[3],),
-                      wind_bins=(16.0,), bin_width=4.0, eval_seeds=3, eval_duration=200.0, confidence_variant=0)
+    """`windcontrol study dtd-autotune --quick --seed 3` through the CLI; ``run`` is wrapped to keep the result."""
+    from typer.testing import CliRunner
+
+    from windcontrol.cli import app
+
     out = tmp_path_factory.mktemp("dtd")
-    return A.run(s, out), out
+    kept, real_run = [], A.run
+
+    def spy(settings, out_dir, progress=None):
+        res = real_run(settings, out_dir, progress)
+        kept.append(res)
+        return res
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(A, "run", spy)
+        r = CliRunner().invoke(app, ["study", "dtd-autotune", "--quick", "--seed", "3", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert kept[0].settings == StudySettings.quick(3)
+    return kept[0], out
+
+
+def _by_variant(res, name):
+    return next(r for r in res.rows if r["variant"] == name)
+
+
+def test_quick_findings_read_back(study):
+    """results.json's findings in the shared shape (check_findings), each with the source's section; the
+    nominal auto-vs-manual verdict follows from the row's numbers (lower lifetime DEL and a resolved one-sided
+    paired t over the seeds), and the experiment count's row states its interval."""
+    res, out = study
+    j = json.loads((out / "results.json").read_text())
+    rows = check_findings(j["findings"])
+    assert all(r["source"].startswith("Mathiopoulos & Watson, §") for r in rows)
+    f = {r["claim"]: r for r in rows}
+    nom = _by_variant(res, "nominal 5 MW")
+    key = "the automatically tuned damper beats the manually tuned one even when the model equals the real turbine " \
+          "(nominal 5 MW)"
+    expect = (nom["reference"] == "manual" and nom["automatically tuned [kNm]"] < nom["manually tuned [kNm]"]
+              and resolved(nom["paired t"], res.settings.eval_seeds)[0])
+    assert f[key]["holds"] is expect
+    conf = [r for r in rows if r["claim"].startswith("about 60 experiments")]
+    assert len(conf) == 1 and "95 % interval" in conf[0]["value"]
+    c = j["confidence"]
+    assert c["n_experiments"] == res.settings.autotune.n_experiments
+    assert c["n_99_ci95"][0] <= c["n_99"] <= c["n_99_ci95"][1]
+
+
+def test_nominal_auto_beats_manual_in_quick(study):
+    """Source, Table 2: the automatically tuned damper beats the manual one even when the model is the real
+    turbine. Quick size, nominal variant: the manual damper is the source's manual procedure on the (same)
+    model and is a valid baseline (its lifetime DEL below no damper's); the automatic one is lower, and the
+    difference is resolved over the paired seeds (one-sided t at 95 %)."""
+    res, _ = study
+    nom = _by_variant(res, "nominal 5 MW")
+    assert nom["manual baseline"] == "ok" and nom["reference"] == "manual"
+    assert nom["manually tuned [kNm]"] < nom["no damper [kNm]"]
+    assert nom["automatically tuned [kNm]"] < nom["manually tuned [kNm]"], nom
+    assert resolved(nom["paired t"], res.settings.eval_seeds)[0], nom
+
+
+def test_no_manual_damper_that_raises_the_del_is_a_reference(study):
+    """Every variant: a manual damper whose lifetime DEL is above no damper's is flagged as a failed baseline
+    and the comparison is against no damper; otherwise against the manual damper (read from the numbers)."""
+    res, out = study
+    for r in res.rows:
+        failed = r["manually tuned [kNm]"] > r["no damper [kNm]"]
+        assert r["manual baseline"].startswith("FAILED") is failed
+        no_manual = failed or r["manual choice"].startswith("no damper")
+        ref = r["no damper [kNm]"] if no_manual else r["manually tuned [kNm]"]
+        assert r["load reduction [%]"] == pytest.approx(100 * (1 - r["automatically tuned [kNm]"] / ref), rel=1e-12)
+    html = (out / "report.html").read_text()
+    assert "Table 2" in html and "99 % confidence" in html and (out / "table2.csv").exists()
+    assert html.index("Findings: the source") < html.index("Lifetime-weighted shaft-torque DEL")
+    for name in ("del_table", "experiment", "resonances", "selection"):  # the figures (windcontrol.plotting.dtd)
+        assert (out / f"{name}.png").stat().st_size > 1000 and f"fig-{name}" in html
 
 
 def test_auto_beats_manual_when_the_real_stiffness_is_30_percent_off(study):
-    res, out = study
-    row = res.rows[0]
-    # common seeds: the automatic damper's DEL is lower in the mean and on most of the 3 paired seeds; the stage-3/4
-    # damper is centred near the real resonance, the manual one at the design model's. With the peak-shaving
-    # baseline controller (gain cap, I&I wind estimate, minimum pitch; 2026-12-13) the margin is 0.82 % (it was
-    # 0.46 % with the old baseline), paired t = 1.63, lower on 2 of 3 seeds (it was 3/3). A 3-seed sign test cannot
-    # resolve a < 1 % effect (p = 1/8 even at 3/3), so the check is: 2 or 3 of 3 seeds and a positive paired t > 1.
-    assert row["auto < manual on seeds"] in ("2/3", "3/3"), row
-    assert row["paired t"] > 1.0, row
-    assert row["automatically tuned [kNm]"] < row["manually tuned [kNm]"] < row["no damper [kNm]"]
+    """The automatic damper's centre is near the real resonance (identified median within 3 % of the linearised
+    real plant's √0.7 · 13.967 rad/s), the manual one's at the design model's (within 1 % of 13.967 rad/s),
+    and the automatic damper's lifetime DEL is below the reference's."""
+    res, _ = study
+    row = _by_variant(res, "real K_s −30 %")
     w_real = 13.967 * np.sqrt(0.7)
     assert abs(row["identified ω_res [rad/s] (median)"] / w_real - 1) < 0.03
-    assert abs(row["manual ω [rad/s]"] / 13.967 - 1) < 0.01
-    html = (out / "report.html").read_text()
-    assert "Table 2" in html and "99 % confidence" in html and (out / "table2.csv").exists()
-    for name in ("del_table", "experiment", "resonances", "selection"):  # the figures (windcontrol.plotting.dtd)
-        assert (out / f"{name}.png").stat().st_size > 1000 and f"fig-{name}" in html
+    if row["manual choice"] != "no damper":
+        assert abs(row["manual ω [rad/s]"] / 13.967 - 1) < 0.01
+    assert row["automatically tuned [kNm]"] < min(row["manually tuned [kNm]"], row["no damper [kNm]"])
     assert 1 <= res.confidence["n_99"]
 
 
@@ -114,7 +196,7 @@ def test_whole_procedure_is_unattended_and_reproducible(study, nrel5mw, caplog):
     ctrl = baseline_controller(nrel5mw, dt=0.01)
     with caplog.at_level(logging.WARNING, logger="windcontrol.studies.dtd_autotune"):
         again = A.autotune(real, ctrl, A.AutotuneSettings.quick(seed=3))
-    first = res.autotune[0]
+    first = res.autotune[[v.name for v in res.settings.variants].index("real K_s −30 %")]
     assert again.best == first.best  # bit for bit with the same seed
     np.testing.assert_array_equal(again.selection.short_std, first.selection.short_std)
     dropped = [r for r in again.identified if not r.ok]

@@ -52,18 +52,18 @@ def fixed_lqireset_verdicts(res: Any) -> list[dict[str, Any]]:
 
 
 def l90_comparison(res: Any) -> list[dict[str, Any]]:
-    """Per mass: the open-loop L90's residual oscillation after the release and its rise time against the
-    gain-scheduled LQIreset's and the LPV's (the source's Fig. 7.8 comparison, here simulated at known masses)."""
+    """Per mass: the open-loop L90's residual swing after the release (RMS angular velocity from 1 s after it, the
+    quantity of the source's Fig. 7.8) and its rise time against the gain-scheduled LQIreset's and the LPV's
+    (the source's comparison is an experiment with the estimated mass; here simulated at known masses)."""
     inr = res.inertia["rows"]
     out = []
     for m in sorted({r["mass_kg"] for r in inr}):
         ol = pick(inr, controller=L90, mass_kg=m)
-        row: dict[str, Any] = {"mass_kg": m, "L90 osc_first_bar": ol["osc_first_bar"],
-                               "L90 residual_deg_s": ol["residual_deg_s"], "L90 rise_s": ol["rise_s"]}
+        row: dict[str, Any] = {"mass_kg": m, "L90 residual_deg_s": ol["residual_deg_s"], "L90 rise_s": ol["rise_s"]}
         for k in ("GS LQIreset", "LPV"):
             c = pick(inr, controller=k, mass_kg=m)
-            row[f"{k} osc_first_bar"] = c["osc_first_bar"]
-            row[f"{k} osc / L90"] = c["osc_first_bar"] / ol["osc_first_bar"]
+            row[f"{k} residual_deg_s"] = c["residual_deg_s"]
+            row[f"{k} residual / L90"] = c["residual_deg_s"] / ol["residual_deg_s"]
             row[f"{k} rise / L90"] = c["rise_s"] / ol["rise_s"]
         out.append(row)
     return out
@@ -142,13 +142,13 @@ def findings(res: Any) -> list[dict[str, Any]]:
                                                                        for m in masses),
         "unstable somewhere on the design grid, or a step does not settle")
     cmp = l90_comparison(res)
-    osc = [max(r["GS LQIreset osc / L90"], r["LPV osc / L90"]) for r in cmp]
+    osc = [max(r["GS LQIreset residual / L90"], r["LPV residual / L90"]) for r in cmp]
     rise = [max(r["GS LQIreset rise / L90"], r["LPV rise / L90"]) for r in cmp]
     add("the controllers damp the swing much better than the original open-loop system L90", "§7.4, Fig. 7.8",
-        "load-pressure oscillation 0.5–1 s after release, worse of GS / LPV over L90," + at,
-        ", ".join(f"{x:.3g}" for x in osc) + " (L90 " + ", ".join(f"{r['L90 osc_first_bar']:.3g}" for r in cmp)
-        + " bar)", "every ratio < 1/3", max(osc) < 1 / 3,
-        "a controller rings at least a third as much as the open loop at some mass")
+        "residual swing after the release (RMS angular velocity from 1 s after it), worse of GS / LPV over L90,"
+        + at, ", ".join(f"{x:.3g}" for x in osc) + " (L90 " + ", ".join(f"{r['L90 residual_deg_s']:.3g}"
+                                                                    for r in cmp) + " deg/s)",
+        "every ratio < 1/3", max(osc) < 1 / 3, "a controller leaves at least a third of the open loop's swing")
     add("the response to the driver is not affected (against L90)", "§7.4, Fig. 7.8; §7.5",
         "rise time 10–90 %, slower of GS / LPV over L90," + at, ", ".join(f"{x:.3g}" for x in rise)
         + " (L90 " + ", ".join(f"{r['L90 rise_s']:.3g}" for r in cmp) + " s)", "every ratio < 1.5",

@@ -110,10 +110,12 @@ class StudySettings:
 
     @classmethod
     def quick(cls, seed: int = 1) -> StudySettings:
-        """Reduced size (tests, ``--quick``): two variants, three bins, short runs."""
+        """Reduced size (tests, ``--quick``): the nominal and the K_s −30 % variants, two bins, 4 paired seeds ×
+        200 s (the fewest at which a one-sided paired t-test can resolve a fraction-of-a-per-cent difference: the
+        critical t is 2.35 for 4 seeds, 6.3 for 2)."""
         return cls(autotune=A.AutotuneSettings.quick(seed), variants=(DEFAULT_VARIANTS[1], DEFAULT_VARIANTS[3]),
-                   wind_bins=(8.0, 14.0, 20.0), bin_width=6.0, eval_seeds=2, eval_duration=200.0,
-                   confidence_variant=1)
+                   wind_bins=(10.0, 16.0), bin_width=6.0, eval_seeds=4, eval_duration=200.0, confidence_variant=1,
+                   manual_seeds=2)
 
 
 @dataclass

@@ -4,16 +4,58 @@ Float64 is enabled here, once, for the whole package: design maths never runs in
 if JAX is already imported its flag is set now, otherwise ``JAX_ENABLE_X64=1`` is put in the environment, which JAX
 reads when it is first imported (by any module, and in child processes). So ``import windcontrol`` stays cheap
 (the e-stop CLI starts without JAX) and every array JAX makes afterwards is float64 by default.
+
+Start-up, the same way (environment defaults JAX reads when it is first imported; a value the user set wins):
+
+* JAX's persistent compilation cache in ``$WINDCONTROL_CACHE_DIR`` (default ``$XDG_CACHE_HOME/windcontrol``, else
+  ``~/.cache/windcontrol``; ``WINDCONTROL_CACHE_DIR=off`` disables it), every compilation cached, so a second
+  process skips XLA compilation of the loops it already compiled once (``cache_dir()`` says where).
+* CPU computations run inline in the calling thread (``JAX_CPU_ENABLE_ASYNC_DISPATCH=0``): the stepping driver makes
+  one small call per controller step and reads its result at once, so the hand-off to a dispatch thread was pure
+  overhead (≈ 2× the steps per CPU-second, BENCHMARKS.md); large jitted runs are unaffected.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+from typing import Any
 
-if "jax" in sys.modules:
-    sys.modules["jax"].config.update("jax_enable_x64", True)
+
+def cache_dir() -> str | None:
+    """The folder of the persistent compilation cache, or None when ``WINDCONTROL_CACHE_DIR=off``."""
+    env = os.environ.get("WINDCONTROL_CACHE_DIR", "").strip()
+    if env.lower() == "off":
+        return None
+    if env:
+        return env
+    base = os.environ.get("XDG_CACHE_HOME", "").strip() or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "windcontrol")
+
+
+def _jax_defaults() -> dict[str, Any]:
+    """JAX options (environment names) and their values, the user's own settings left out."""
+    out: dict[str, Any] = {"JAX_CPU_ENABLE_ASYNC_DISPATCH": False}
+    folder = cache_dir()
+    if folder is not None:
+        out.update({"JAX_COMPILATION_CACHE_DIR": folder, "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": 0.0,
+                    "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": 0})
+    return {k: v for k, v in out.items() if k not in os.environ}
+
+
+if "jax" in sys.modules:  # already imported: set its options directly (before its first computation they apply)
+    _jax = sys.modules["jax"]
+    _jax.config.update("jax_enable_x64", True)
+    for _k, _v in _jax_defaults().items():
+        try:
+            _jax.config.update(_k.lower(), _v)
+        except (AttributeError, ValueError) as _exc:  # an older JAX without the option
+            import logging
+
+            logging.getLogger(__name__).debug("JAX option %s not set: %s", _k, _exc)
 else:
+    for _k, _v in _jax_defaults().items():
+        os.environ[_k] = str(int(_v)) if isinstance(_v, bool) else str(_v)
     os.environ["JAX_ENABLE_X64"] = "1"
 
 from windcontrol.errors import (  # noqa: E402
@@ -35,6 +77,7 @@ __all__ = [
     "SimulationError",
     "WindControlError",
     "__version__",
+    "cache_dir",
     "load_turbine",
     "list_turbines",
 ]

@@ -1,0 +1,50 @@
+"""Start-up (issue 20): ``import windcontrol`` turns on JAX's persistent compilation cache in
+``$WINDCONTROL_CACHE_DIR`` (default ``$XDG_CACHE_HOME/windcontrol``; ``off`` disables it) whichever of windcontrol
+and JAX is imported first, and a user's own JAX setting wins. Each case runs in a fresh interpreter with temporary
+folders (the suite itself runs with the cache off, tests/conftest.py)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+JIT = "import jax, jax.numpy as jnp; jax.block_until_ready(jax.jit(lambda x: x * 2.0 + 1.0)(jnp.ones(3)))"
+
+
+def _run(code: str, **env: str) -> str:
+    e = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_", "WINDCONTROL_CACHE", "XDG_CACHE"))}
+    e.update(env)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=e)
+    assert r.returncode == 0, r.stderr
+    return r.stdout.strip()
+
+
+def _files(folder: Path) -> list[Path]:
+    return [p for p in folder.rglob("*") if p.is_file()] if folder.exists() else []
+
+
+@pytest.mark.parametrize("order", ["import windcontrol; " + JIT,
+                                   JIT.replace("import jax,", "import jax, windcontrol,")])
+def test_cache_in_windcontrol_cache_dir_whichever_is_imported_first(tmp_path, order):
+    folder = tmp_path / "cache"
+    _run(order, WINDCONTROL_CACHE_DIR=str(folder), XDG_CACHE_HOME=str(tmp_path / "xdg"))
+    assert len(_files(folder)) >= 1                      # the compiled function was written
+    assert _files(tmp_path / "xdg") == []                # and nowhere else
+
+
+def test_cache_defaults_to_xdg_and_off_disables_it(tmp_path):
+    _run("import windcontrol; " + JIT, XDG_CACHE_HOME=str(tmp_path / "xdg"))
+    assert len(_files(tmp_path / "xdg" / "windcontrol")) >= 1
+    out = _run("import windcontrol, jax; " + JIT + "; print(windcontrol.cache_dir(), "
+               "jax.config.jax_compilation_cache_dir)", WINDCONTROL_CACHE_DIR="off", XDG_CACHE_HOME=str(tmp_path / "b"))
+    assert out == "None None" and _files(tmp_path / "b") == []
+
+
+def test_a_users_own_jax_cache_setting_wins(tmp_path):
+    _run("import windcontrol; " + JIT, WINDCONTROL_CACHE_DIR=str(tmp_path / "ours"),
+         JAX_COMPILATION_CACHE_DIR=str(tmp_path / "theirs"))
+    assert _files(tmp_path / "ours") == [] and len(_files(tmp_path / "theirs")) >= 1

@@ -4,7 +4,7 @@ from numpy.testing import assert_allclose
 
 from windcontrol.errors import ConfigError
 from windcontrol.models import wind as W
-from windcontrol.sim import Sensor, simulate, simulate_batch
+from windcontrol.sim import Sensor, plan_batch, simulate, simulate_batch
 
 T, DT = 5.0, 0.01
 LOG = ["omega_r", "omega_g_meas", "pitch", "torque_gen", "power", "wind"]
@@ -86,3 +86,18 @@ def test_per_scenario_initial_state_bad_input(nrel_plant, nrel_ctrl):
         simulate_batch(nrel_plant, nrel_ctrl, rec, x0=np.stack([x_ok, np.full_like(x_ok, np.nan)]), **kw)
     with pytest.raises(ConfigError, match=r"x0: expected an array or 'operating_point', found 'trim'"):
         simulate_batch(nrel_plant, nrel_ctrl, rec, x0="trim", **kw)
+
+
+def test_plan_batch_is_an_inspectable_index_grid(nrel_plant, nrel_ctrl):
+    """Planning alone (no run): 2 controller variants × 3 seeds with common random numbers is the 6-scenario grid
+    p · S + s; without them the inputs are zipped and must have one length."""
+    variants = [nrel_ctrl.params, nrel_ctrl.params._replace(kp=2.0 * nrel_ctrl.params.kp)]
+    plan = plan_batch(nrel_plant, nrel_ctrl, 11.0, dt_plant=0.01, seeds=[7, 8, 9], controller_params=variants,
+                      common_random_numbers=True)
+    assert plan.size == 6
+    assert plan.controller_variant.tolist() == [0, 0, 0, 1, 1, 1]
+    assert plan.realisation.tolist() == [0, 1, 2, 0, 1, 2]
+    assert plan.scenario(4) == {"controller_variant": 1, "realisation": 1, "seed": 8}
+    with pytest.raises(ConfigError, match=r"expected batched inputs of one length .* found \{'seeds': 3, "
+                                          r"'controller_params': 2\}"):
+        plan_batch(nrel_plant, nrel_ctrl, 11.0, dt_plant=0.01, seeds=[7, 8, 9], controller_params=variants)

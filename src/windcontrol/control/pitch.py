@@ -25,11 +25,9 @@ reports use the rainflow DEL (:func:`evaluate_pid`). Stages: differential evolut
 batch), then local refinement from its best point by L-BFGS-B on exact gradients ``jax.value_and_grad`` through the
 batched closed-loop runs, compared with Nelder–Mead (derivative-free) on time and result.
 
-The simulator's public drivers return numpy arrays (not differentiable), so the optimisation runs its own small
-differentiable rollout (:func:`rollout`) over the same plant functions, ``rk4_step_interp``, zero-order hold, actuator
-saturation/rate limits and controller protocol
-(the simulator is a layer above ``control``, so its RK4 is repeated here in five lines); a test checks it against
-:func:`windcontrol.sim.simulate`.
+The gradients go through the simulator's pure core :func:`windcontrol.sim.rollout` (:func:`rollout` here only
+selects the load signals at the controller instants), the same loop that :func:`windcontrol.sim.simulate` runs; a
+test checks the two against each other.
 """
 
 from __future__ import annotations
@@ -290,16 +288,6 @@ def wind_scheduled_pid(turbine: Any, gains: PIDGains | None = None, *, dt: float
 # ------------------------------------------------------------------------------------------------------
 # Differentiable rollout and cost
 # ------------------------------------------------------------------------------------------------------
-def _rk4_interp(f: Any, x: Array, u: Array, d0: Array, d1: Array, dt: float, p: Any) -> Array:
-    """RK4 with the disturbance linear over the step (as the simulator's ``rk4_step_interp``)."""
-    dm = 0.5 * (d0 + d1)
-    k1 = f(x, u, d0, p)
-    k2 = f(x + 0.5 * dt * k1, u, dm, p)
-    k3 = f(x + 0.5 * dt * k2, u, dm, p)
-    k4 = f(x + dt * k3, u, d1, p)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
 def turbine_limits(turbine: Any, torque_max_factor: float = 1.2) -> tuple[Array, Array, Array]:
     """(lower, upper, rate) of (torque_gen_cmd [N m], pitch_cmd [rad]) — the values of
     ``windcontrol.sim.ActuatorLimits.for_turbine``."""
@@ -311,8 +299,9 @@ def turbine_limits(turbine: Any, torque_max_factor: float = 1.2) -> tuple[Array,
 
 def rollout(plant: Any, controller: Any, params: Any, x0: Array, u0: Array, wind: Array, dt_plant: float,
             limits: tuple[Array, Array, Array], signals: tuple[str, ...] = LOAD_SIGNALS) -> Array:
-    """Differentiable closed loop (``lax.scan``, no numpy): the engine's RK4 with linear wind inside a step, ZOH
-    commands through saturation and rate limits, outputs sampled at the controller instants.
+    """Differentiable closed loop: the simulator's core :func:`windcontrol.sim.rollout` (ZOH commands through
+    saturation and rate limits, RK4 with linear wind inside a step), outputs sampled at the controller instants,
+    each controller step recomputed in the backward pass (memory for long runs).
 
     Parameters
     ----------
@@ -325,36 +314,24 @@ def rollout(plant: Any, controller: Any, params: Any, x0: Array, u0: Array, wind
     -------
     (n_ctrl, len(signals)) array of the outputs at the start of each controller interval [SI].
     """
+    from windcontrol.sim.core import rollout as core_rollout  # the simulator is a layer above
+
     M = round(controller.dt / dt_plant)
     n_ctrl = (wind.shape[0] - 1) // M
-    W = wind[: n_ctrl * M + 1]
-    d0 = W[:-1].reshape(n_ctrl, M, 1)
-    d1 = W[1:].reshape(n_ctrl, M, 1)
-    f, h, pp = plant.derivatives_fn, plant.outputs_fn, plant.params
-    meas_idx = jnp.asarray([plant.output_names.index(n) for n in controller.measurement_names])
-    cmd_idx = jnp.asarray([plant.input_names.index(n) for n in controller.command_names])
-    out_idx = jnp.asarray([plant.output_names.index(n) for n in signals])
     lo, hi, rate = limits
-    dt_c = controller.dt
+    out = core_rollout(plant, controller, wind, duration=n_ctrl * M * dt_plant, dt_plant=dt_plant, x0=x0, u0=u0,
+                       controller_params=params, actuators=_Limits(controller.command_names, lo, hi, rate),
+                       log=signals, decimation=M, checkpoint=True)
+    return jnp.stack([out[n] for n in signals], axis=1)
 
-    def step(carry, xs):
-        x, u, cs = carry
-        k, a, b = xs
-        cs, cmd = controller.step(params, cs, h(x, u, a[0], pp)[meas_idx], k * dt_c)
-        prev = u[cmd_idx]
-        cmd = jnp.clip(prev + jnp.clip(cmd - prev, -rate * dt_c, rate * dt_c), lo, hi)
-        u = u.at[cmd_idx].set(cmd)
-        y = h(x, u, a[0], pp)[out_idx]
 
-        def sub(xc, ab):
-            return _rk4_interp(f, xc, u, ab[0], ab[1], dt_plant, pp), None
+class _Limits:
+    """(lower, upper, rate) arrays presented as the mappings of ``windcontrol.sim.ActuatorLimits``."""
 
-        x = jax.lax.scan(sub, x, (a, b))[0] if M > 1 else sub(x, (a[0], b[0]))[0]
-        return (x, u, cs), y
-
-    carry0 = (x0, u0, controller.init(params))
-    _, ys = jax.lax.scan(jax.checkpoint(step), carry0, (jnp.arange(n_ctrl), d0, d1))
-    return ys
+    def __init__(self, names: tuple[str, ...], lo: Array, hi: Array, rate: Array) -> None:
+        self.lower = {n: lo[i] for i, n in enumerate(names)}
+        self.upper = {n: hi[i] for i, n in enumerate(names)}
+        self.rate = {n: rate[i] for i, n in enumerate(names)}
 
 
 def smooth_del(signal: Array, m: float, dt: float, f_eq: float = 1.0) -> Array:

@@ -6,7 +6,9 @@ Everything is read through the field's own reader library ``openfast_io`` (``FAS
 
 from __future__ import annotations
 
+from windcontrol.io.deck import load_openfast_turbine, openfast_turbine_toml
 from windcontrol.io.linearization import OpenFASTLinearization, azimuth_average, read_linearization
 from windcontrol.io.outputs import GLOSSARY, read_openfast_output
 
-__all__ = ["GLOSSARY", "OpenFASTLinearization", "azimuth_average", "read_linearization", "read_openfast_output"]
+__all__ = ["GLOSSARY", "OpenFASTLinearization", "azimuth_average", "load_openfast_turbine", "openfast_turbine_toml",
+           "read_linearization", "read_openfast_output"]

@@ -339,6 +339,8 @@ class Turbine:
     spec : TurbineFile        the validated file content (with the variant applied), SI units
     params : TurbineParams    plant parameters
     source : Path             file it was read from
+    provenance : dict         where each value came from (``"section.key" -> "file: field"``; set by importers
+                              such as :func:`windcontrol.io.openfast.load_openfast_turbine`, empty otherwise)
     """
 
     name: str
@@ -349,6 +351,7 @@ class Turbine:
     params: TurbineParams
     source: Path
     assumed: tuple[str, ...] = field(default=())
+    provenance: dict[str, str] = field(default_factory=dict)
 
     @property
     def radius(self) -> float:

@@ -123,7 +123,9 @@ def test_ekf_jacobians_equal_finite_differences(case):
     _assert_jac_close(F, F_fd)
     _assert_jac_close(H, H_fd)
     # the discrete map is the simulator's RK4 step
-    assert_allclose(x1, rk4_step(plant, jnp.asarray(x), jnp.asarray(u), jnp.asarray(d), dt), rtol=1e-14)
+    # 1e-13: jitted vs eager operation order, ~2e-14 relative on the IEA-15 shaft twist (K_s = 7e10 N m/rad,
+    # twist 2e-5 rad: a difference of two large torques)
+    assert_allclose(x1, rk4_step(plant, jnp.asarray(x), jnp.asarray(u), jnp.asarray(d), dt), rtol=1e-13)
 
 
 def test_ekf_jacobian_with_augmented_mass_equals_finite_differences():

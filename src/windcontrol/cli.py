@@ -243,6 +243,12 @@ def simulate_cmd(
     omega_n: Annotated[float, typer.Option(help="Pitch-loop natural frequency of the baseline controller "
                                                 "\\[rad/s].")] = 0.6,
     zeta: Annotated[float, typer.Option(help="Pitch-loop damping ratio of the baseline controller \\[-].")] = 0.7,
+    controller: Annotated[str, typer.Option(help="baseline, rosco (ROSCO's installed libdiscon with its DISCON.IN "
+                                                 "for the turbine) or discon:PATH (a Bladed-style DISCON library; "
+                                                 "needs --discon-in). DISCON controllers run in the stepping "
+                                                 "driver, one seed per command.")] = "baseline",
+    discon_in: Annotated[Path | None, typer.Option(help="Parameter file (DISCON.IN) of --controller discon:PATH "
+                                                        "(or another one for rosco).")] = None,
     speed_noise: Annotated[float, typer.Option(help="White noise on the measured generator speed (low-speed "
                                                     "side) \\[rad/s].")] = 0.0,
     tach_pulses: Annotated[int, typer.Option(help="Pulse tachometer on the generator speed: pulses per "
@@ -254,7 +260,7 @@ def simulate_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object of summary statistics in SI "
                                                          "units instead of the table.")] = False,
 ) -> None:
-    """Closed-loop simulation of a turbine (full 8-state plant) with the baseline controller.
+    """Closed-loop simulation of a turbine (full 8-state plant) with the baseline controller or a DISCON library.
 
     Summary statistics in SI units (--json): power_mean \\[W], rotor_speed_mean/max/std \\[rad/s], tsr_mean \\[-],
     gen_torque_std \\[N m], pitch_mean \\[rad], duration \\[s].
@@ -273,7 +279,15 @@ def simulate_cmd(
         raise ConfigError(f"--tach-pulses: expected a non-negative number of pulses, found {tach_pulses}")
     t = load_turbine(turbine, variant=variant)
     plant = t.plant("full")
-    ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
+    if controller == "baseline":
+        ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
+    else:
+        from windcontrol.control.discon import discon_from_spec
+
+        ctrl = discon_from_spec(controller, discon_in, t, dt_ctrl)
+        if seeds > 1:
+            raise ConfigError(f"--seeds: expected 1 with --controller {controller} (the stepping driver runs one "
+                              f"seed per command), found {seeds}")
     sensor = pulse_tachometer(tach_pulses, dt_ctrl, noise_std=speed_noise) if tach_pulses else Sensor(speed_noise)
     seed_list = [seed + i for i in range(seeds)]
     winds = [wind_from_spec(wind, mean, duration, dt, s, turbulence_class, turbine_class=turbine_class,
@@ -283,7 +297,12 @@ def simulate_cmd(
             "turbine_class": turbine_class, "wind_seeds": seed_list, "turbine_file": str(t.source)}
     kw = dict(duration=duration, dt_plant=dt, sensors={"omega_g": sensor}, actuators=ActuatorLimits.for_turbine(t),
               decimation=decimation, metadata=meta)
-    if seeds == 1:
+    if controller != "baseline":
+        from windcontrol.sim import simulate_stepping
+
+        with err_console.status(f"simulating {duration:g} s of {t.name} with {ctrl.description} …"):
+            res = simulate_stepping(plant, ctrl, winds[0], seed=seed, **kw)
+    elif seeds == 1:
         with err_console.status(f"simulating {duration:g} s of {t.name} (compiling on first use) …"):
             res = simulate(plant, ctrl, winds[0], seed=seed, **kw)
     else:
@@ -636,6 +655,9 @@ def tune_cmd(
     omega_n: Annotated[float, typer.Option(help="Pitch-loop natural frequency \\[rad/s].")] = 0.6,
     zeta: Annotated[float, typer.Option(help="Pitch-loop damping ratio \\[-].")] = 0.7,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
+    discon_out: Annotated[Path | None, typer.Option(help="Also write the baseline controller's tuning as a ROSCO "
+                                                         "2.10 DISCON.IN here (its Cp_Ct_Cq file beside it).")]
+    = None,
 ) -> None:
     """Operating schedule (trim across winds) and pole-placement pitch gains.
 
@@ -654,6 +676,13 @@ def tune_cmd(
            "gearbox_ratio": s.gearbox_ratio, "rated_torque_lss": s.rated_torque, "rated_torque_hss": s.rated_torque_hss,
            "wind_rated": s.wind_rated, "omega_n": omega_n, "zeta": zeta, "operating": s.to_records(),
            "pitch_schedule": [{k: r[k] for k in ("wind", "pitch", "kp", "ki")} for r in g.to_records()]}
+    if discon_out is not None:
+        from windcontrol.control.baseline import BaselineSettings, baseline_controller
+        from windcontrol.control.discon_in import write_discon_in
+
+        ex = write_discon_in(t, baseline_controller(t, dt=0.01, settings=BaselineSettings(omega_n=omega_n, zeta=zeta)),
+                             discon_out)
+        obj["discon_out"] = {"path": str(ex.path), "perf_file": str(ex.perf_path), "fields": ex.fields}
     if as_json:
         _print_json(obj)
         return
@@ -674,6 +703,8 @@ def tune_cmd(
                       f"{r['pitch'] * 180 / 3.141592653589793:.2f}", f"{r['torque_gen'] / 1e3:.1f}",
                       f"{r['power'] / 1e3:.0f}", f"{float(kp):.4g}", f"{float(ki):.4g}")
     console.print(table)
+    if discon_out is not None:
+        console.print(f"DISCON.IN (ROSCO 2.10): [bold]{discon_out}[/bold] with {obj['discon_out']['perf_file']}")
 
 
 @app.command("loads")

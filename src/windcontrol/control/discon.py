@@ -74,7 +74,7 @@ import numpy as np
 
 from windcontrol.errors import ConfigError, DeviceError, SimulationError
 
-__all__ = ["DisconController", "DisconSession", "rosco_discon_in", "rosco_library", "steady_start"]
+__all__ = ["DisconController", "DisconSession", "discon_from_spec", "rosco_discon_in", "rosco_library", "steady_start"]
 
 _log = logging.getLogger(__name__)
 
@@ -508,3 +508,22 @@ def rosco_discon_in(turbine_name: str) -> Path:
     if not path.is_file():
         raise ConfigError(f"rosco: expected ROSCO's DISCON.IN for {turbine_name} at {path}, found no file")
     return path
+
+
+def discon_from_spec(spec: str, discon_in: str | Path | None, turbine: Any, dt: float) -> DisconController:
+    """The controller a command-line ``--controller`` names: ``rosco`` (ROSCO's installed library; its DISCON.IN
+    for the turbine unless ``discon_in`` is given) or ``discon:PATH`` (a library; ``discon_in`` required).
+
+    Raises
+    ------
+    ConfigError
+        Another spec, a missing ``--discon-in``, or the errors of :class:`DisconController`.
+    """
+    if spec == "rosco":
+        infile = Path(discon_in) if discon_in is not None else rosco_discon_in(turbine.name)
+        return DisconController(rosco_library(), infile, turbine=turbine, dt=dt)
+    if spec.startswith("discon:") and len(spec) > len("discon:"):
+        if discon_in is None:
+            raise ConfigError(f"--discon-in: expected the parameter file of {spec[7:]!r}, found none")
+        return DisconController(Path(spec[7:]), Path(discon_in), turbine=turbine, dt=dt)
+    raise ConfigError(f"--controller: expected 'baseline', 'rosco' or 'discon:PATH', found {spec!r}")

@@ -114,7 +114,7 @@ def _run_novak(out: Path, quick: bool, seed: int) -> None:
     console.print(f"Report: [bold]{result.report_path}[/bold]")
 
 
-STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive")
+STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive", "rosco")
 
 
 @app.command("study")
@@ -154,6 +154,11 @@ def study_cmd(
             settings = (emulator_validation.ValidationSettings.quick(seed) if quick
                         else emulator_validation.ValidationSettings(seed=seed))
             result = emulator_validation.run(settings, out, progress=on_stage)
+        elif name == "rosco":
+            from windcontrol.studies import rosco_study
+
+            settings = rosco_study.RoscoSettings.quick(seed) if quick else rosco_study.RoscoSettings(seed=seed)
+            result = rosco_study.run(settings, out, progress=on_stage)
         elif name == "predictive":
             from windcontrol.studies import predictive_study
 

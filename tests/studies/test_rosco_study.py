@@ -1,0 +1,45 @@
+"""`windcontrol study rosco --quick` end to end (ROSCO's real library, windcontrol's full plant) and read back."""
+
+import json
+
+import numpy as np
+import pandas as pd
+from typer.testing import CliRunner
+
+from windcontrol.cli import app
+from windcontrol.control.discon_in import read_discon_in
+from windcontrol.models.turbine import load_turbine
+from windcontrol.studies.findings import check_findings
+from windcontrol.studies.rosco_study import CONTROLLERS, RoscoSettings
+
+
+def test_study_rosco_quick_writes_table_figures_findings(tmp_path):
+    out = tmp_path / "rosco"
+    r = CliRunner().invoke(app, ["study", "rosco", "--quick", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    s = RoscoSettings.quick()
+    table = pd.read_csv(out / "table.csv")
+    assert len(table) == len(CONTROLLERS) * len(s.winds) * s.seeds
+    assert set(table["controller"]) == set(CONTROLLERS)
+    # common random numbers: every controller saw the same record (mean wind equal to float rounding)
+    for _, g in table.groupby(["wind", "seed"]):
+        assert np.ptp(g["wind_mean"]) < 1e-9
+    # physics, independent of the controllers' code: at 20 m/s every controller is near rated power (±6 %: 30 s of
+    # class-B turbulence), at 8 m/s below 45 % of it (region 2: cp_max·½ρπR²v³ ≈ 2.1 MW for this rotor)
+    rated = load_turbine("nrel5mw").operation.rated_power
+    for _, row in table.iterrows():
+        if row["wind"] == 20.0:
+            assert abs(row["power_mean"] / rated - 1.0) < 0.06, row
+        if row["wind"] == 8.0:
+            assert row["power_mean"] < 0.45 * rated and row["pitch_travel_deg_10min"] < 1.0
+    res = json.loads((out / "results.json").read_text())
+    rows = check_findings(res["findings"])
+    assert any(f["holds"] == "not attempted" and "iea15mw" in f["claim"] for f in rows) or len(rows) > 10
+    assert any(f["holds"] is False for f in rows) or all(f["holds"] is True for f in rows)
+    assert pd.read_csv(out / "findings.csv").shape[0] == len(rows)
+    for name in ("power_curve_nrel5mw", "loads_nrel5mw", "traces_nrel5mw"):
+        assert (out / f"{name}.png").stat().st_size > 5000
+    html = (out / "report.html").read_text()
+    assert "Findings" in html and "Who wins what" in html
+    f = read_discon_in(out / "DISCON_nrel5mw_windcontrol.IN")
+    assert float(f["VS_Rgn2K"][0]) == float(f"{load_turbine('nrel5mw').k_opt_hss:.10e}")

@@ -34,8 +34,11 @@ def test_study_rosco_quick_writes_table_figures_findings(tmp_path):
             assert row["power_mean"] < 0.45 * rated and row["pitch_travel_deg_10min"] < 1.0
     res = json.loads((out / "results.json").read_text())
     rows = check_findings(res["findings"])
-    assert any(f["holds"] == "not attempted" and "iea15mw" in f["claim"] for f in rows) or len(rows) > 10
-    assert any(f["holds"] is False for f in rows) or all(f["holds"] is True for f in rows)
+    # 2 stability claims + 1 export claim + 7 baseline-vs-ROSCO claims for the one turbine of --quick
+    assert len(rows) == 10
+    for ctrl, f in zip(CONTROLLERS[:2], rows[:2], strict=True):
+        peak = table.loc[table["controller"] == ctrl, "omega_max_rel"].max()
+        assert f["holds"] is True and f"{peak:.3f}" in f["value"]   # judged on the table's own numbers
     assert pd.read_csv(out / "findings.csv").shape[0] == len(rows)
     for name in ("power_curve_nrel5mw", "loads_nrel5mw", "traces_nrel5mw"):
         assert (out / f"{name}.png").stat().st_size > 5000

@@ -1,0 +1,68 @@
+"""DISCON in the loop (issue 22): ROSCO's compiled libdiscon.so with its NREL-5MW DISCON.IN driving windcontrol's full
+8-state plant, 600 s at dt = 0.01 s (controller every plant step: 60,000 DISCON calls), Kaimal class B at 12 m/s.
+
+Prints:
+
+* the bare cost of one DISCON call [µs] (the library alone, no plant);
+* wall and CPU time of the 600 s closed-loop run through ``simulate_stepping`` (compiled pieces warm), controller
+  steps per second, and the share the library takes of it;
+* the same run at dt_ctrl = 0.025 s (ROSCO's OpenFAST communication interval) for comparison.
+
+Target (issue 22): ≤ 3 s wall (≥ 20,000 controller steps/s). Run: ``.venv/bin/python benchmarks/bench_discon.py``.
+On a shared machine wall times include waiting for the CPU; CPU times are process times.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+import windcontrol  # noqa: F401  (float64)
+from windcontrol.control.discon import DisconController, rosco_discon_in, rosco_library, steady_start
+from windcontrol.models.turbine import load_turbine
+from windcontrol.models.wind import kaimal
+from windcontrol.sim import ActuatorLimits, simulate_stepping
+
+DURATION, DT, MEAN = 600.0, 0.01, 12.0
+
+
+def _bare_call_us(ctrl: DisconController, n: int = 20000) -> float:
+    s = ctrl.init()
+    y = np.array([1.2, 1.2, 0.05, 4.0e6, 4.8e6, MEAN, 0.0])
+    s, _ = ctrl.step(None, s, y, 0.0)
+    t0 = time.perf_counter()
+    for k in range(1, n + 1):
+        s, _ = ctrl.step(None, s, y, k * ctrl.dt)
+    us = (time.perf_counter() - t0) / n * 1e6
+    ctrl.finish(None, s)
+    return us
+
+
+def _run(plant, ctrl, wind, x0, u0, lim) -> tuple[float, float]:
+    w0, c0 = time.perf_counter(), time.process_time()
+    simulate_stepping(plant, ctrl, wind, duration=DURATION, dt_plant=DT, x0=x0, u0=u0, actuators=lim, decimation=10)
+    return time.perf_counter() - w0, time.process_time() - c0
+
+
+def main() -> None:
+    t = load_turbine("nrel5mw")
+    plant = t.plant("full")
+    lim = ActuatorLimits.for_turbine(t)
+    wind = kaimal(MEAN, DURATION, DT, seed=1, hub_height=t.hub_height)
+    x0, u0 = steady_start(t, plant, float(wind.values[0]))
+    print(f"load average {os.getloadavg()[0]:.1f} (cores: {os.cpu_count()})")
+    for dt_c in (DT, 0.025):
+        c = DisconController(rosco_library(), rosco_discon_in("nrel5mw"), turbine=t, dt=dt_c)
+        us = _bare_call_us(c)
+        simulate_stepping(plant, c, wind, duration=2.0, dt_plant=DT, x0=x0, u0=u0, actuators=lim, decimation=10)
+        wall, cpu = _run(plant, c, wind, x0, u0, lim)
+        n = DURATION / dt_c
+        print(f"dt_ctrl {dt_c:g} s: bare DISCON call {us:.1f} us; 600 s closed loop wall {wall:.2f} s, "
+              f"CPU {cpu:.2f} s, {n / wall:,.0f} controller steps/s "
+              f"(library share {n * us * 1e-6 / wall:.0%}); target <= 3 s wall")
+
+
+if __name__ == "__main__":
+    main()

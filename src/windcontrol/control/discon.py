@@ -170,6 +170,7 @@ class DisconSession:
     k : int  controller steps taken
     messages : list of str  what the library printed on its first and last calls
     finished : bool  the status -1 call was made (the copy is unloaded)
+    failed : bool  a call reported aviFAIL < 0 (then no status -1 call is made)
     """
 
     folder: Path
@@ -185,6 +186,7 @@ class DisconSession:
     tower_v: float = 0.0
     messages: list[str] = field(default_factory=list)
     finished: bool = False
+    failed: bool = False
 
     def call(self, status: int, capture: bool) -> None:
         """One DISCON call with ``status``; raises DeviceError when aviFAIL < 0."""
@@ -204,6 +206,7 @@ class DisconSession:
         else:
             self.fn(ptr, ctypes.byref(self.fail), self.infile, self.outname, self.msg)
         if self.fail.value < 0:
+            self.failed = True
             text = " ".join(self.msg.value.decode(errors="replace").split())
             text = text.replace(str(self.folder) + os.sep, "")
             raise DeviceError(f"DISCON reported an error (aviFAIL = {self.fail.value}) at t = "
@@ -408,7 +411,7 @@ class DisconController:
         if not isinstance(state, DisconSession) or state.finished:
             return
         try:
-            if state.k > 0 and state.lib is not None:
+            if state.k > 0 and state.lib is not None and not state.failed:
                 state.call(-1, capture=True)
         finally:
             state.finished = True

@@ -74,7 +74,7 @@ import numpy as np
 
 from windcontrol.errors import ConfigError, DeviceError, SimulationError
 
-__all__ = ["DisconController", "DisconSession", "rosco_discon_in", "rosco_library", "steady_start"]
+__all__ = ["DisconController", "DisconSession", "discon_from_spec", "rosco_discon_in", "rosco_library", "steady_start"]
 
 _log = logging.getLogger(__name__)
 
@@ -170,6 +170,7 @@ class DisconSession:
     k : int  controller steps taken
     messages : list of str  what the library printed on its first and last calls
     finished : bool  the status -1 call was made (the copy is unloaded)
+    failed : bool  a call reported aviFAIL < 0 (then no status -1 call is made)
     """
 
     folder: Path
@@ -185,6 +186,7 @@ class DisconSession:
     tower_v: float = 0.0
     messages: list[str] = field(default_factory=list)
     finished: bool = False
+    failed: bool = False
 
     def call(self, status: int, capture: bool) -> None:
         """One DISCON call with ``status``; raises DeviceError when aviFAIL < 0."""
@@ -204,6 +206,7 @@ class DisconSession:
         else:
             self.fn(ptr, ctypes.byref(self.fail), self.infile, self.outname, self.msg)
         if self.fail.value < 0:
+            self.failed = True
             text = " ".join(self.msg.value.decode(errors="replace").split())
             text = text.replace(str(self.folder) + os.sep, "")
             raise DeviceError(f"DISCON reported an error (aviFAIL = {self.fail.value}) at t = "
@@ -408,7 +411,7 @@ class DisconController:
         if not isinstance(state, DisconSession) or state.finished:
             return
         try:
-            if state.k > 0 and state.lib is not None:
+            if state.k > 0 and state.lib is not None and not state.failed:
                 state.call(-1, capture=True)
         finally:
             state.finished = True
@@ -508,3 +511,22 @@ def rosco_discon_in(turbine_name: str) -> Path:
     if not path.is_file():
         raise ConfigError(f"rosco: expected ROSCO's DISCON.IN for {turbine_name} at {path}, found no file")
     return path
+
+
+def discon_from_spec(spec: str, discon_in: str | Path | None, turbine: Any, dt: float) -> DisconController:
+    """The controller a command-line ``--controller`` names: ``rosco`` (ROSCO's installed library; its DISCON.IN
+    for the turbine unless ``discon_in`` is given) or ``discon:PATH`` (a library; ``discon_in`` required).
+
+    Raises
+    ------
+    ConfigError
+        Another spec, a missing ``--discon-in``, or the errors of :class:`DisconController`.
+    """
+    if spec == "rosco":
+        infile = Path(discon_in) if discon_in is not None else rosco_discon_in(turbine.name)
+        return DisconController(rosco_library(), infile, turbine=turbine, dt=dt)
+    if spec.startswith("discon:") and len(spec) > len("discon:"):
+        if discon_in is None:
+            raise ConfigError(f"--discon-in: expected the parameter file of {spec[7:]!r}, found none")
+        return DisconController(Path(spec[7:]), Path(discon_in), turbine=turbine, dt=dt)
+    raise ConfigError(f"--controller: expected 'baseline', 'rosco' or 'discon:PATH', found {spec!r}")

@@ -182,10 +182,24 @@ def identify_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
     report: Annotated[Path | None, typer.Option(help="Also write an HTML report (model, modes, validation, "
                                                      "frequency response over the Welch estimate).")] = None,
+    turbine: Annotated[str | None, typer.Option(help="greybox: shipped turbine of the initial guess.")] = None,
+    variant: Annotated[str | None, typer.Option(help="greybox: turbine variant (e.g. a-priori).")] = None,
+    free: Annotated[str, typer.Option(help="greybox: free parameters (J_t,J_g,K_s,B_s,gamma).")] = "J_t,J_g,K_s,B_s",
+    noise: Annotated[str, typer.Option(help="greybox: disturbance | kalman | none.")] = "disturbance",
+    disturbance: Annotated[str, typer.Option(help="greybox: name:kind (first_order | random_walk).")]
+    = "torque_wind:first_order",
+    input_scale_unknown: Annotated[bool, typer.Option("--input-scale-unknown", help="greybox: the input column "
+                                                      "is in an unknown (normalised) scale.")] = False,
 ) -> None:
-    """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures."""
+    """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures.
+    ``--model greybox`` fits the physical two-mass parameters instead (estimates ± std, 95 % intervals,
+    correlations, flags)."""
     from windcontrol.ident.cli_support import identify_from_file
 
+    if model.strip().lower() == "greybox":
+        _identify_greybox(data, input, output, dt, time, turbine, variant, free, noise, disturbance,
+                          not input_scale_unknown, as_json)
+        return
     res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop,
                              report=report)
     if as_json:
@@ -201,6 +215,33 @@ def identify_cmd(
     console.print(f"fit (simulation) {res['fit_percent']:.1f} %, one-step {res['fit_percent_1step']:.1f} %, "
                   f"AIC {res['aic']:.4g}; residuals white: {res['residuals_white']}, independent of the input: "
                   f"{res['residuals_independent_of_input']}")
+
+
+def _identify_greybox(data, input, output, dt, time, turbine, variant, free, noise, disturbance, scale_known,
+                      as_json) -> None:
+    from windcontrol.errors import ConfigError
+    from windcontrol.ident.cli_greybox import greybox_from_file
+
+    if turbine is None:
+        raise ConfigError("turbine: --model greybox needs --turbine NAME (the initial guess), found none")
+    res = greybox_from_file(data, input, output, turbine=turbine, variant=variant, free=free, noise=noise,
+                            disturbance=disturbance, dt=dt, time=time, input_scale_known=scale_known)
+    if as_json:
+        _print_json(res)
+        return
+    table = Table(title=f"grey box ({res['noise']}), {res['n_samples']} samples at {res['dt']:g} s")
+    for col in ("parameter", "estimate", "std", "95 % interval", "flag"):
+        table.add_column(col)
+    for r in res["estimates"]:
+        table.add_row(r["parameter"], f"{r['estimate']:.5g}", f"{r['std']:.3g}",
+                      f"[{r['ci95_low']:.5g}, {r['ci95_high']:.5g}]", r["flag"])
+    console.print(table)
+    names = res["correlation"]["names"]
+    console.print("correlation: " + "; ".join(f"{names[i]}–{names[j]} {res['correlation']['matrix'][i][j]:+.3f}"
+                                              for i in range(len(names)) for j in range(i + 1, len(names))))
+    for name, v in res["noise_parameters"].items():
+        console.print(f"{name}: " + ", ".join(f"{k} {x:.4g}" if isinstance(x, float) else f"{k} {x}"
+                                              for k, x in v.items()))
 
 
 _SUMMARY_ROWS = (  # (key, label, scale, unit)

@@ -122,6 +122,58 @@ def two_mass_closed_loop(seed: int, n: int = 4000, kp: float = 2e5, ki: float = 
                   output_names=("omega_g",))
 
 
+# -- two-mass plant with a coloured (first-order) wind-torque disturbance at the rotor ---------------
+NWP400_TRUTH = {"J_t": 1.4e5, "J_g": 6.1e4, "K_s": 1.2e7, "B_s": 6.0e4, "gamma": -1.39e4}
+
+
+def coloured_closed_loop(seed: int, n: int = 4000, tau: float = 21.6, sigma_d: float = 9e3,
+                         noise_std: float = 5e-4, kp: float = 2e5, ki: float = 6e4, r_amp: float = 2e4,
+                         clock: int = 3, truth: dict | None = None) -> IdData:
+    """nwp400 two-mass train (SPEC §1.5 values, γ at 10.5 m/s) in closed loop (PI on ω_g + PRBS on the
+    torque), a first-order wind torque d' = −d/τ + w at the rotor (stationary std ``sigma_d`` [N m]) and
+    white speed noise. Exact sampling of the augmented continuous system (scipy expm and Van Loan), written
+    here independently of windcontrol.ident."""
+    import scipy.linalg
+
+    p = dict(NWP400_TRUTH if truth is None else truth)
+    jt, jg, ks, bs, g = p["J_t"], p["J_g"], p["K_s"], p["B_s"], p["gamma"]
+    A = np.array([[(g - bs) / jt, bs / jt, -ks / jt, 1.0 / jt],
+                  [bs / jg, -bs / jg, ks / jg, 0.0],
+                  [1.0, -1.0, 0.0, 0.0],
+                  [0.0, 0.0, 0.0, -1.0 / tau]])
+    B = np.array([0.0, -1.0 / jg, 0.0, 0.0])
+    Gq = np.zeros((4, 4))
+    Gq[3, 3] = 2.0 * sigma_d**2 / tau
+    M = np.zeros((5, 5))
+    M[:4, :4] = A * DT
+    M[:4, 4] = B * DT
+    E = scipy.linalg.expm(M)
+    Ad, Bd = E[:4, :4], E[:4, 4]
+    V = np.zeros((8, 8))
+    V[:4, :4] = -A * DT
+    V[:4, 4:] = Gq * DT
+    V[4:, 4:] = A.T * DT
+    EV = scipy.linalg.expm(V)
+    Qd = EV[4:, 4:].T @ EV[:4, 4:]
+    Lq = np.linalg.cholesky(0.5 * (Qd + Qd.T) + 1e-30 * np.eye(4))
+    rng = np.random.default_rng(seed)
+    r = prbs(n, n_bits=10, clock_period=clock, amplitude=r_amp, seed=seed + 1)
+    w = rng.standard_normal((n, 4)) @ Lq.T
+    v = noise_std * rng.standard_normal(n)
+    x = np.zeros(4)
+    x[3] = sigma_d * rng.standard_normal()  # stationary start of the disturbance
+    integ = 0.0
+    y = np.empty(n)
+    u = np.empty(n)
+    for t in range(n):
+        y[t] = x[1] + v[t]
+        integ += DT * y[t]
+        u[t] = kp * y[t] + ki * integ + r[t]
+        x = Ad @ x + Bd * u[t] + w[t]
+    return IdData(y=y, u=u, dt=DT, ux=r, closed_loop=True, input_names=("torque_gen",),
+                  output_names=("omega_g",))
+
+
 @pytest.fixture(scope="session")
 def helpers():
     """Access to the generators from test modules (no package imports with --import-mode=importlib)."""
@@ -130,4 +182,5 @@ def helpers():
     return types.SimpleNamespace(novak_open=novak_open, novak_closed=novak_closed,
                                  novak_true_mode=novak_true_mode, TwoMassParams=TwoMassParams,
                                  two_mass_plant=two_mass_plant, two_mass_closed_loop=two_mass_closed_loop,
+                                 coloured_closed_loop=coloured_closed_loop, NWP400_TRUTH=NWP400_TRUTH,
                                  A=A_NOVAK, B=B_NOVAK, C=C_NOVAK, DT=DT)

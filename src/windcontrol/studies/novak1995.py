@@ -58,6 +58,9 @@ class NovakSettings:
     prbs_amplitude [N m] : external excitation amplitude added to the PI output
     id_intensity [-] : turbulence intensity during the identification experiment (a calm 10-minute period)
     ts_kp, tq_kp : fixed inner-loop gains of TS and TQ [-]
+    grey_box_starts : starts of the grey-box fit [-]
+    prbs_clock : PRBS clock period [samples]; None chooses it so the PRBS period covers the a-priori model's
+        real pole (`windcontrol.studies.novak_ident.prbs_clock_for`)
     """
 
     seed: int = 1
@@ -78,6 +81,7 @@ class NovakSettings:
     ts_kp: float = 4.0
     tq_kp: float = 4.0
     grey_box_starts: int = 3
+    prbs_clock: int | None = None
 
     def __post_init__(self) -> None:
         require_positive(self, ("wind_mean", "hub_height", "dt_ctrl", "dt_plant", "nl_duration", "id_duration",

@@ -5,26 +5,22 @@ from __future__ import annotations
 
 import logging
 import math
-import warnings
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from windcontrol.control.torque import (
-    ExcitedPIController,
     LinearTorqueController,
     LQGTorqueController,
     OmegaSquaredController,
     TrackingSpeedController,
     TrackingTorqueController,
 )
-from windcontrol.errors import IdentificationError
-from windcontrol.models import aero
 from windcontrol.models import wind as windmod
-from windcontrol.models.turbine import Turbine, load_turbine
+from windcontrol.models.turbine import Turbine
 from windcontrol.sim import Sensor, simulate, simulate_batch
 from windcontrol.studies import novak_model as nm
+from windcontrol.studies.novak_ident import identification_study
 
 __all__ = ["identification_study", "nonlinear_study", "runaway_study", "build_controllers", "metrics"]
 
@@ -38,131 +34,6 @@ def _tacho_std(model: nm.NormalizedModel, dt_ctrl: float) -> float:
 
 def _x_op(turbine: Turbine, model: nm.NormalizedModel) -> np.ndarray:
     return np.array([model.omega0, model.omega0, model.torque0 / turbine.params.K_s])
-
-
-# ======================================================================================================
-# Identification experiment
-# ======================================================================================================
-def identification_study(turbine: Turbine, s: Any) -> dict[str, Any]:
-    """Closed-loop experiment (PI + PRBS) on the simulated plant, then ARMAX(3,3,2), indirect spectral,
-    grey-box and Novak's indirect physical parameters."""
-    from windcontrol import ident
-    from windcontrol.linear import linearize, modes
-
-    model = nm.normalized_model(turbine, s.wind_mean, s.intensity, s.hub_height, pulses_per_rev=s.pulses_per_rev,
-                                dt_ctrl=s.dt_ctrl)
-    plant = turbine.plant("two_mass")
-    n = int(round(s.id_duration / s.dt_ctrl))
-    ex = ident.prbs(n, n_bits=10, clock_period=1, amplitude=s.prbs_amplitude, seed=s.seed)
-    q0, w0 = model.torque0, model.omega0
-    # PI speed loop (slow: bandwidth ≈ 1 rad/s, far below the 16.8 rad/s resonance), as in the experiment.
-    J = turbine.params.J_t + turbine.params.J_g
-    pi = ExcitedPIController(dt=s.dt_ctrl, omega_ref=w0, torque0=q0, kp=1.0 * J, ki=0.3 * J, excitation=ex,
-                             torque_max=4 * q0)
-    # Lower turbulence than the control study: the experiment is chosen in steady conditions.
-    wind = windmod.first_order_turbulence(s.wind_mean, s.id_intensity * s.wind_mean, model.Tw, s.id_duration,
-                                          s.dt_plant, seed=s.seed + 100)
-    res = simulate(plant, pi, wind, duration=s.id_duration, dt_plant=s.dt_plant, x0=_x_op(turbine, model),
-                   sensors={"omega_g": Sensor(noise_std=_tacho_std(model, s.dt_ctrl))},
-                   log=("omega_g_meas", "torque_gen"), decimation=int(round(s.dt_ctrl / s.dt_plant)),
-                   seed=s.seed + 200)
-    # Logged at the controller rate: the measurement taken at k and the torque it produced, held over
-    # [k, k+1) — so y[k] responds to u[k-1] (delay nk = 1).
-    y = res["omega_g_meas"][:n]
-    u = res["torque_gen"][:n]
-    y = y - y.mean()
-    du = u - u.mean()
-    data = ident.IdData(y=y, u=-du, dt=s.dt_ctrl, input_names=("minus_torque_gen",), output_names=("omega_g",),
-                        ux=-ex, closed_loop=True)
-    armax = ident.ARMAX(na=3, nb=3, nc=2, nk=1).fit(data)
-    # Box–Jenkins: the same plant order with an independent noise model. The turbulence reaches ωG through
-    # the aero torque (another numerator) and is coloured by Tw, which ARMAX's C/A cannot represent, so ARMAX
-    # is biased here; BJ is consistent in closed loop and gives the physical parameters.
-    bj = ident.BJ(nb=3, nc=2, nd=2, nf=3, nk=1).fit(data)
-    cont = ident.to_continuous(bj, "zoh")
-    cont_armax = ident.to_continuous(armax, "zoh")
-    import control
-
-    tf = control.ss2tf(cont.ss.to_control())
-    num = np.atleast_1d(np.squeeze(tf.num[0][0]))
-    den = np.atleast_1d(np.squeeze(tf.den[0][0]))
-    num, den = num / den[0], den / den[0]
-    apriori = load_turbine("nwp400", variant="a-priori").params
-    phys = ident.two_mass_from_tf(num[-3:], den, inertia_sum=apriori.J_t + apriori.J_g)
-    # Truth: the simulated plant linearised at the operating point.
-    true_ss = linearize(plant, _x_op(turbine, model), [q0], [s.wind_mean]).select(["torque_gen"], ["omega_g"])
-    true_pair = modes(true_ss).oscillatory()
-    id_pair = cont.modes.oscillatory()
-    gamma_true, _ = aero.linearization_coefficients(turbine.cp_model, w0, s.wind_mean, 0.0, turbine.radius,
-                                                    turbine.rho)
-    # Indirect spectral estimate (closed loop, external PRBS) and the biased direct one.
-    nper = 512
-    ind = ident.indirect_tf(data, nperseg=nper)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ident.ClosedLoopBiasWarning)
-        direct = ident.welch_tf(data, nperseg=nper)
-    # Grey-box fit of JT, JG, Ks, Bs on the physical plant (input +QE).
-    gdata = ident.IdData(y=y, u=du, dt=s.dt_ctrl, input_names=("torque_gen",), output_names=("omega_g",),
-                         closed_loop=True)
-    guess = plant.with_params(replace(turbine.params, J_t=apriori.J_t, J_g=apriori.J_g, K_s=apriori.K_s,
-                                      B_s=apriori.B_s))
-    try:
-        grey = ident.GreyBox(plant=guess, free=("J_t", "J_g", "K_s", "B_s"), input="torque_gen", output="omega_g",
-                             x0=_x_op(turbine, model), u0=[q0], d0=[s.wind_mean], n_starts=s.grey_box_starts,
-                             seed=s.seed, max_iter=200).fit(gdata)
-        grey_note = f"converged: {grey.n_iter_} iterations"
-    except IdentificationError as exc:  # reported in the table and the report, not hidden
-        log.warning("grey-box fit did not converge: %s", exc)
-        grey, grey_note = None, f"did not converge: {exc}"
-    w_grid = np.linspace(3.0, 30.0, 400)
-    true_fr = true_ss.freqresp(w_grid)[:, 0, 0]
-    p = turbine.params
-    table = [
-        {"parameter": "J_t [kg m²]", "a-priori": apriori.J_t, "true (simulated)": p.J_t, "indirect (BJ)": phys.JT,
-         "grey-box": _grey(grey, "J_t")},
-        {"parameter": "J_g [kg m²]", "a-priori": apriori.J_g, "true (simulated)": p.J_g, "indirect (BJ)": phys.JG,
-         "grey-box": _grey(grey, "J_g")},
-        {"parameter": "K_s [N m/rad]", "a-priori": apriori.K_s, "true (simulated)": p.K_s,
-         "indirect (BJ)": phys.Ks, "grey-box": _grey(grey, "K_s")},
-        {"parameter": "B_s [N m s/rad]", "a-priori": apriori.B_s, "true (simulated)": p.B_s,
-         "indirect (BJ)": phys.Bs, "grey-box": _grey(grey, "B_s")},
-        {"parameter": "gamma [N m s/rad]", "a-priori": float("nan"), "true (simulated)": gamma_true,
-         "indirect (BJ)": phys.gamma, "grey-box": float("nan")},
-    ]
-    return {
-        "n_samples": n, "dt": s.dt_ctrl,
-        "fit_1step_percent": float(ident.compare(bj, data, k=1)),
-        "fit_1step_percent_armax": float(ident.compare(armax, data, k=1)),
-        "armax_modes": cont_armax.as_dict()["modes"],
-        "armax_zeros": np.abs(cont_armax.zeros).tolist(), "bj_zeros": np.abs(cont.zeros).tolist(),
-        "grey_box_note": grey_note,
-        "armax": {"A": armax.A_.tolist(), "B": armax.B_.tolist(), "C": armax.C_.tolist()},
-        "novak_armax": {"A": [1, -2.27, 2.19, -0.91], "B": [0, 0.26, -0.45, 0.24], "C": [1, -1.46, 0.78]},
-        "continuous_num": num.tolist(), "continuous_den": den.tolist(),
-        "modes_identified": cont.as_dict()["modes"],
-        "resonance_identified": float(id_pair.wn[0]), "zeta_identified": float(id_pair.zeta[0]),
-        "resonance_true": float(true_pair.wn[0]), "zeta_true": float(true_pair.zeta[0]),
-        "physical": {"JT": phys.JT, "JG": phys.JG, "Ks": phys.Ks, "Bs": phys.Bs, "gamma": phys.gamma,
-                     "scale": phys.scale},
-        "grey_box": {k: [_grey(grey, k), _grey_std(grey, k)] for k in ("J_t", "J_g", "K_s", "B_s")},
-        "table": table,
-        "freq": {"omega": w_grid.tolist(), "true": np.abs(true_fr).tolist(),
-                 "bj": np.abs(cont.ss.freqresp(w_grid)[:, 0, 0]).tolist(),
-                 "armax": np.abs(cont_armax.ss.freqresp(w_grid)[:, 0, 0]).tolist(),
-                 "grey_box": (np.full(w_grid.size, np.nan) if grey is None else np.abs(linearize(
-                     plant.with_params(grey.params_), _x_op(turbine, model), [q0], [s.wind_mean]).select(
-                     ["torque_gen"], ["omega_g"]).freqresp(w_grid)[:, 0, 0])).tolist(),
-                 "indirect_omega": ind.omega.tolist(), "indirect": np.abs(ind.response).tolist(),
-                 "direct_omega": direct.omega.tolist(), "direct": np.abs(direct.response).tolist()},
-    }
-
-
-def _grey(g: Any, name: str) -> float:
-    return float("nan") if g is None else float(g.estimates_[name])
-
-
-def _grey_std(g: Any, name: str) -> float:
-    return float("nan") if g is None else float(g.std_[name])
 
 
 # ======================================================================================================

@@ -5,7 +5,10 @@ the first call and the best of five repeats, plus the identified resonance (ωn,
 SIPPY (``sippy_unipi``) and ``nfoursid`` are timed on the same data when they are importable (they are
 not dependencies of windcontrol; install them into a separate environment for the comparison).
 
-Run: ``.venv/bin/python benchmarks/bench_ident.py [--samples 12000] [--repeats 5]``
+Also (issue 23) the grey box with a disturbance model on 12,000 samples of the nwp400 two-mass train in
+closed loop with a coloured wind torque (``--greybox-only`` for that row alone).
+
+Run: ``.venv/bin/python benchmarks/bench_ident.py [--samples 12000] [--repeats 5] [--greybox-only]``
 """
 
 from __future__ import annotations
@@ -105,11 +108,45 @@ def nfoursid_rows(data: IdData, repeats: int) -> list[tuple[str, float, float, t
     return [("nfoursid N4SID", first, best, resonance(StateSpace(ss.a, ss.b, ss.c, ss.d, DT)))]
 
 
+def greybox_rows(n: int, repeats: int) -> list[tuple[str, float, float, tuple[float, float]]]:
+    """Issue 23: GreyBox(noise_model="disturbance") on n samples of the nwp400 two-mass train in closed loop
+    with a first-order wind torque (the test generator of tests/ident/conftest.py), 5 physical + 2 noise
+    parameters; target ≤ 2 s after compilation."""
+    import importlib.util as iu
+    from pathlib import Path
+
+    spec = iu.spec_from_file_location("ident_conftest", Path(__file__).parents[1] / "tests/ident/conftest.py")
+    mod = iu.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    from windcontrol.ident import GreyBox
+    from windcontrol.ident.disturbance import TwoMassLinearParams, two_mass_linear_plant
+
+    data = mod.coloured_closed_loop(0, n=n)
+    guess = TwoMassLinearParams(J_t=1.8e5, J_g=4.6e4, K_s=1.5e7, B_s=3e4, gamma=-3e4)
+
+    def fit():
+        return GreyBox(plant=two_mass_linear_plant(guess), free=("J_t", "J_g", "K_s", "B_s", "gamma"),
+                       input="torque_gen", output="omega_g", noise_model="disturbance",
+                       disturbances={"torque_wind": "first_order"}, burn_in=10.0).fit(data)
+
+    first, best, gb = timed(fit, repeats)
+    p = gb.estimates_
+    wn = float(np.sqrt(p["K_s"] * (p["J_t"] + p["J_g"]) / (p["J_t"] * p["J_g"])))
+    return [(f"windcontrol GreyBox disturbance model ({gb.n_iter_} LM iterations)", first, best, (wn, float("nan")))]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=12000)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--greybox-only", action="store_true", help="only the issue-23 grey-box timing")
     args = ap.parse_args()
+    if args.greybox_only:
+        print("| method | first call (with compilation) [s] | best of repeats [s] | ωn [rad/s] (truth 16.806) |")
+        print("|---|---:|---:|---:|")
+        for name, first, best, (wn, _) in greybox_rows(args.samples, args.repeats):
+            print(f"| {name} | {first:.3f} | {best:.3f} | {wn:.4f} |")
+        return
     data = novak_data(args.samples)
     z = np.roots(A)  # truth from the roots of A(z)
     s = np.log(z[z.imag > 0][0]) / DT
@@ -126,6 +163,7 @@ def main() -> None:
     for name, make in cases.items():
         first, best, est = timed(lambda make=make: make().fit(data), args.repeats)
         rows.append((f"windcontrol {name}", first, best, resonance(est.to_ss())))
+    rows += greybox_rows(args.samples, min(args.repeats, 3))
     rows += sippy_rows(data, args.repeats)
     rows += nfoursid_rows(data, args.repeats)
     print(f"# bench_ident: {args.samples} samples of Novak's ARMAX model, dt = {DT} s; "

@@ -21,7 +21,7 @@ from windcontrol.ident.disturbance import (
 
 FREE = ("J_t", "J_g", "K_s", "B_s", "gamma")
 N_SEEDS = 20
-N = 4000  # 200 s at 50 ms: short records keep the test fast; one compilation serves every seed
+N = 8000  # 400 s at 50 ms (≈ 18 disturbance time constants); one compilation serves every seed
 # a-priori-like initial guesses (SPEC §1.5 a-priori J_t, K_s; J_g, B_s, γ off by −25 %, −50 %, ×2)
 GUESS = TwoMassLinearParams(J_t=1.8e5, J_g=4.6e4, K_s=1.5e7, B_s=3e4, gamma=-3e4)
 
@@ -40,13 +40,13 @@ def fits(helpers):
     out = []
     for seed in range(N_SEEDS):
         data = helpers.coloured_closed_loop(seed, n=N)
-        out.append(_fit(data, "disturbance", disturbances={"torque_wind": "first_order"}, burn_in=10.0))
+        out.append((_fit(data, "disturbance", disturbances={"torque_wind": "first_order"}, burn_in=10.0), data))
     return out
 
 
 def test_disturbance_model_recovers_the_physical_parameters(fits, helpers):
     truth = helpers.NWP400_TRUTH
-    for gb in fits:
+    for gb, _ in fits:
         for k in ("J_t", "J_g", "K_s"):
             # issue 23: within 5 % on every seed (the reported relative std is ≈ 0.3 %)
             assert abs(gb.estimates_[k] / truth[k] - 1) < 0.05, (k, gb.estimates_)
@@ -59,35 +59,36 @@ def test_disturbance_model_recovers_the_physical_parameters(fits, helpers):
 
 def test_reported_intervals_cover_the_truth(fits, helpers):
     truth = helpers.NWP400_TRUTH
-    inside = np.array([[r["truth_inside_ci95"] for r in gb.uncertainty_.records(truth)] for gb in fits])
+    inside = np.array([[r["truth_inside_ci95"] for r in gb.uncertainty_.records(truth)] for gb, _ in fits])
     # nominal 95 %; with 20 seeds P(≤ 16 of 20 inside | 95 %) ≈ 1.6 %, so ≥ 85 % is the issue's bar and a
     # std too small by a factor 2 (nominal 68 %) fails it
     assert np.all(inside.mean(axis=0) >= 0.85), dict(zip(FREE, inside.mean(axis=0), strict=True))
     # and the intervals are not uselessly wide: the relative std of J_t, J_g, K_s stay below 2 %
-    for gb in fits:
+    for gb, _ in fits:
         assert all(gb.std_[k] / abs(gb.estimates_[k]) < 0.02 for k in ("J_t", "J_g", "K_s"))
 
 
 def test_disturbance_time_constant_and_intensity(fits):
-    # truth τ = 21.6 s, σ_d = 9 kN m; 200 s records see few correlation times, so only the interval claim
-    taus = np.array([gb.noise_["torque_wind"]["tau"] for gb in fits])
-    tau_std = np.array([gb.noise_["torque_wind"]["tau_std"] for gb in fits])
-    sig = np.array([gb.noise_["torque_wind"]["sigma"] for gb in fits])
-    sig_std = np.array([gb.noise_["torque_wind"]["sigma_std"] for gb in fits])
+    # truth τ = 21.6 s, σ_d = 9 kN m; 400 s records see few correlation times, so only the interval claim
+    gbs = [gb for gb, _ in fits]
+    taus = np.array([gb.noise_["torque_wind"]["tau"] for gb in gbs])
+    tau_std = np.array([gb.noise_["torque_wind"]["tau_std"] for gb in gbs])
+    sig = np.array([gb.noise_["torque_wind"]["sigma"] for gb in gbs])
+    sig_std = np.array([gb.noise_["torque_wind"]["sigma_std"] for gb in gbs])
     assert np.mean(np.abs(taus - 21.6) < 1.96 * tau_std) >= 0.8, (taus, tau_std)
     assert np.mean(np.abs(sig - 9e3) < 1.96 * sig_std) >= 0.8, (sig, sig_std)
 
 
-def test_kalman_innovations_model_is_biased_on_the_same_data(helpers):
+def test_kalman_innovations_model_is_biased_on_the_same_data(fits, helpers):
     """The innovations model on the plant's own three states cannot represent a coloured disturbance at
     the rotor: the physical parameters absorb it (why the disturbance model exists)."""
     truth = helpers.NWP400_TRUTH
-    bad = 0
-    for seed in range(3):
-        gb = _fit(helpers.coloured_closed_loop(seed, n=N), "kalman", max_iter=300, burn_in=10.0)
+    for gb_d, data in fits[:2]:
+        gb = _fit(data, "kalman", max_iter=300, burn_in=10.0)
         z = [abs(gb.estimates_[k] - truth[k]) / gb.std_[k] for k in ("J_t", "J_g", "K_s")]
-        bad += max(z) > 3.0
-    assert bad == 3  # on every record at least one of J_t, J_g, K_s is more than 3 reported std off
+        z_d = [abs(gb_d.estimates_[k] - truth[k]) / gb_d.std_[k] for k in ("J_t", "J_g", "K_s")]
+        # at least one of J_t, J_g, K_s more than 3 reported std off, where the disturbance model is within 3
+        assert max(z) > 3.0 and max(z_d) < 3.0, (z, z_d, gb.estimates_)
 
 
 def test_bad_input(helpers):

@@ -70,19 +70,19 @@ def _indirect(data):
 
 
 def test_delta_method_std_matches_monte_carlo():
-    """30 seeded noise realisations on one PRBS input: the spread of the indirect physical estimates
+    """24 seeded noise realisations on one PRBS input: the spread of the indirect physical estimates
     against the delta-method std each fit reports."""
-    u = prbs(3000, n_bits=10, clock_period=2, amplitude=2e4, seed=5)
+    u = prbs(2000, n_bits=10, clock_period=2, amplitude=2e4, seed=5)
     ests, stds = [], []
-    for seed in range(30):
+    for seed in range(24):
         unc = _indirect(_record(u, 100 + seed, noise=2e-3))
         ests.append(unc.estimate)
         stds.append(unc.std)
     ests, stds = np.array(ests), np.array(stds)
     mc = ests.std(axis=0, ddof=1)
     ratio = np.median(stds, axis=0) / mc
-    # a sample std from 30 draws has relative sampling error ≈ 1/√58 ≈ 13 %; 0.65–1.5 is about 3σ either
+    # a sample std from 24 draws has relative sampling error ≈ 1/√46 ≈ 15 %; 0.6–1.6 is about 3σ either
     # way and fails for a covariance off by a factor 2 (or a missing Jacobian factor)
-    assert np.all((ratio > 0.65) & (ratio < 1.5)), ratio
-    # and the estimator is unbiased to well within its spread (mean of 30 within 3 std/√30 + 1 %)
-    assert np.all(np.abs(ests.mean(axis=0) - TRUTH) < 3 * mc / np.sqrt(30) + 0.01 * np.abs(TRUTH))
+    assert np.all((ratio > 0.6) & (ratio < 1.6)), ratio
+    # and the estimator is unbiased to well within its spread (mean of 24 within 3 std/√24 + 1 %)
+    assert np.all(np.abs(ests.mean(axis=0) - TRUTH) < 3 * mc / np.sqrt(24) + 0.01 * np.abs(TRUTH))

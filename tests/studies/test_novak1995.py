@@ -98,6 +98,51 @@ def test_identification_recovers_the_plant(study):
         assert abs(phys[key] / true[name] - 1) < 0.10, key
 
 
+def test_grey_box_column_within_5_percent_and_3_std(study):
+    """Issue 23: the grey box (disturbance model) gives J_t, J_g, K_s within 5 % of the simulated truth with
+    the truth inside 3 reported std; γ carries an interval, or a flag with its reason."""
+    res, out, _ = study
+    idr = res.identification
+    truth = idr["truth"]
+    rows = {r["parameter"]: r for r in idr["grey_box_rows"]}
+    for k in ("J_t", "J_g", "K_s"):
+        r = rows[k]
+        assert abs(r["estimate"] / truth[k] - 1) < 0.05, r
+        assert abs(r["estimate"] - truth[k]) < 3 * r["std"], r
+    g = rows["gamma"]
+    assert g["std"] > 0 and g["ci95_low"] < g["estimate"] < g["ci95_high"]
+    assert g["flag"] or g["std"] / abs(g["estimate"]) < 0.25
+    # experiment design: the PRBS's lowest line lies at or below the a-priori real pole, and is recorded
+    assert idr["prbs"]["lowest_line_rad_s"] <= abs(idr["prbs"]["apriori_real_pole_rad_s"])
+    assert idr["real_pole_true"] and all(p < 0 for p in idr["real_pole_true"])
+    # Novak's eq. 20 from his published TF: within 5 % of his numbers (SPEC §1.5)
+    for k, v in idr["novak_eq20"]["paper"].items():
+        assert abs(idr["novak_eq20"]["reproduced"][k] / v - 1) < 0.05, k
+    # report and results.json carry the same numbers with their uncertainties
+    saved = json.loads((out / "results.json").read_text())["identification"]
+    text = res.report_path.read_text()
+    for r in saved["grey_box_rows"] + saved["indirect_rows"]:
+        assert f"{r['estimate']:.4g}" in text and f"{r['std']:.4g}" in text, r["parameter"]
+    assert "What this identification can and cannot determine" in text
+    assert ("WARNING" in text) == any(not r.get("truth_inside_ci95", True)
+                                      for r in saved["grey_box_rows"] + saved["indirect_rows"])
+
+
+def test_findings_read_back(study):
+    """Issue 24: results.json holds the findings; every row has the shared shape; the report shows them."""
+    from windcontrol.studies.findings import check_findings
+
+    res, out, _ = study
+    rows = check_findings(json.loads((out / "results.json").read_text())["findings"])
+    assert len(rows) >= 12
+    sources = {r["source"] for r in rows}
+    assert {"Novak 1995, Fig. 12", "Novak 1995, Fig. 13", "Novak 1995, Fig. 15", "Novak 1995, eq. 20"} <= sources
+    assert any(r["holds"] == "not attempted" for r in rows)  # what is not done is in the table too
+    motoring = next(r for r in rows if "motor" in r["claim"])
+    assert motoring["value"].endswith("Q0")
+    assert "Findings: the source" in res.report_path.read_text()
+
+
 def test_coupling_study(study):
     res, _, _ = study
     c = res.coupling

@@ -215,13 +215,6 @@ class GreyBox:
                             "only their ratios are identifiable; expected at least one of them fixed "
                             "(e.g. an inertia or the inertia sum), found all free")
 
-    def _feasible(self, theta) -> bool:
-        """A trial step stays inside the box: physical parameters keep their initial sign within a factor
-        1000, disturbance time constants between one sample and 100 record lengths (outside, the sampled model
-        is numerically meaningless and its cost cannot be trusted)."""
-        lo, hi = self._bounds
-        return bool(np.all(theta >= lo) and np.all(theta <= hi))
-
     def _lm(self, fns, theta, args, u, y):
         res, jac = fns[0], fns[1]
         eps = np.asarray(res(theta, *args, u, y))[self._skip:]
@@ -238,11 +231,11 @@ class GreyBox:
             if dec < self.tol:
                 return theta, eps, J, it, True
             while mu < 1e10:
-                cand = theta - np.linalg.solve(H + mu * np.diag(dH), g)
+                cand = np.clip(theta - np.linalg.solve(H + mu * np.diag(dH), g), *self._bounds)
                 e_new = np.asarray(res(cand, *args, u, y))[self._skip:]
                 with np.errstate(over="ignore", invalid="ignore"):  # a diverging trial step is rejected
                     c_new = float(e_new @ e_new)
-                if np.isfinite(c_new) and c_new < cost and self._feasible(cand):
+                if np.isfinite(c_new) and c_new < cost:
                     break
                 mu *= 10.0
             else:
@@ -279,6 +272,9 @@ class GreyBox:
             raise DataError(f"burn_in: expected a time in [0, half the record = {0.5 * data.n_samples * data.dt:g}) "
                             f"[s], found {self.burn_in!r}")
         self._skip = int(round(self.burn_in / data.dt))
+        # trial steps are projected into a box: physical parameters keep their initial sign within a factor
+        # 1000, disturbance time constants stay between one sample and 100 record lengths (outside, the sampled
+        # model is numerically meaningless and its cost cannot be trusted)
         n_tau = sum(kind == "first_order" for _, kind, _ in dist)
         T = data.n_samples * data.dt
         self._bounds = (np.r_[np.full(nf, 1e-3), np.full(n_k, -np.inf), np.full(n_tau, np.log(data.dt)),

@@ -122,10 +122,12 @@ class NovakResult:
     step: dict[str, Any] = field(default_factory=dict)
     nonlinear: list[dict[str, Any]] = field(default_factory=list)
     runaway: dict[str, Any] = field(default_factory=dict)
+    findings: list[dict[str, Any]] = field(default_factory=list)
     report_path: Path | None = None
 
     def to_json(self) -> dict[str, Any]:
-        d = {k: getattr(self, k) for k in ("identification", "coupling", "linear", "step", "nonlinear", "runaway")}
+        d = {k: getattr(self, k) for k in ("findings", "identification", "coupling", "linear", "step", "nonlinear",
+                                           "runaway")}
         d["settings"] = asdict(self.settings)
         return d
 
@@ -283,6 +285,9 @@ def run(settings: NovakSettings, out: str | Path, progress: Callable[[str], None
     done(STAGES[4])
     result.runaway = novak_nonlinear.runaway_study(turbine, model, settings)
     done(STAGES[5])
+    from windcontrol.studies.novak_findings import novak_findings
+
+    result.findings = novak_findings(result)
     (out / "results.json").write_text(json.dumps(result.to_json(), default=float, indent=1))
     result.report_path = novak_report.write_report(result, model, out)
     done(STAGES[6])

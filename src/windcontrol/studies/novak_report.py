@@ -10,6 +10,7 @@ from typing import Any
 from windcontrol.plotting.novak import figures
 from windcontrol.report import Report
 from windcontrol.studies import novak_model as nm
+from windcontrol.studies.findings import add_findings_table
 
 __all__ = ["write_report", "figures", "identification_texts", "determinability_texts"]
 
@@ -23,6 +24,7 @@ def write_report(result: Any, model: nm.NormalizedModel, out: Path) -> Path:
              "identification experiment on the simulated plant, the physical parameters recovered from it, the "
              "generator-coupling analysis, the exact linear trade-off of LQ/LQG/LP/HPLP, the step response and the "
              "six controllers on the non-linear plant with common wind and noise realisations.")
+    add_findings_table(rep, result.findings)
     rep.heading("Operating point and normalised model")
     rep.table([{"quantity": k, "value": v} for k, v in (
         ("wind w0 [m/s]", model.wind0), ("tip-speed ratio λ0 [-]", model.tsr0),
@@ -66,7 +68,10 @@ def write_report(result: Any, model: nm.NormalizedModel, out: Path) -> Path:
     rep.heading("4. Step response")
     rep.text("Initial torque dip (minimum of Q̄E in the first two seconds): " + ", ".join(
         f"{k} {result.step[k]['dip']:.3f}" for k in ("LQG", "HPLP", "LP")) + ". LQG and HPLP first reduce the "
-        "generator torque so the rotor can accelerate towards the new optimal speed; LP cannot.")
+        "generator torque so the rotor can accelerate towards the new optimal speed; LP cannot. In total torque "
+        f"the LQG dip reaches Q0 (1 + ū) = {1 + result.step['LQG']['dip']:.2f} Q0"
+        + (": below zero, i.e. the generator runs as a motor for a moment (Novak: about −1.5 Q0)."
+           if result.step["LQG"]["dip"] < -1 else ": the generator keeps generating at this step size."))
     rep.figure(figs["fig13_step"], "fig13_step", "Generator torque after a wind step.")
     rep.heading("5. Non-linear study (six controllers, common random numbers)")
     rep.text(f"{s.nl_seeds} wind/noise realisation(s) of {s.nl_duration:g} s, first-order turbulence "

@@ -1,4 +1,5 @@
-"""The emulator validation study at reduced size (``quick``: two loads, five load steps, two 6 s turbulent-wind
+"""The emulator validation study at reduced size (``quick``: two loads, seven load steps (two with the source-like
+slow PI), two 6 s turbulent-wind
 runs; ≈ 30 s of real time against a virtual rig process)."""
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 import scipy.integrate
 
+from windcontrol.emulator.loop import EmulatorConfig
 from windcontrol.emulator.reference import steady_state
 from windcontrol.errors import ConfigError
 from windcontrol.models.turbine import load_turbine
@@ -47,10 +49,10 @@ def test_load_steps_track_the_model_only_with_compensation(study):
     step, end speed within 1 %); without, the friction leaves it well off (RMS > 10 % of the step, end speed
     lower than the model's)."""
     res, _, _ = study
-    assert len(res.steps) == 5
+    assert len(res.steps) == 7
     for r in res.steps:
         assert not r["tripped"], r["case"]
-        if not r["inertia_emulation"]:
+        if not r["inertia_emulation"] or r["source_pi"]:  # the source-like PI is judged in the findings
             continue
         if r["compensation"]:
             assert r["track_rms_pct_of_step"] < 5.0, r
@@ -137,7 +139,7 @@ def test_report_and_files_exist(study):
                  "turbulence.png"):
         assert (out / name).stat().st_size > 0
     data = json.loads((out / "results.json").read_text())
-    assert len(data["steady"]) == 2 and len(data["steps"]) == 5 and len(data["turbulence"]) == 2
+    assert len(data["steady"]) == 2 and len(data["steps"]) == 7 and len(data["turbulence"]) == 2
     assert stages[0] == "steady state 1 Ω" and stages[-1] == "report"
 
 
@@ -152,3 +154,44 @@ def test_bad_settings_are_refused(tmp_path):
         E.ValidationSettings(turbulence_time=1.0)
     with pytest.raises(ConfigError, match=r"turbulence_load: expected a value of the load bank .* found 5\.0"):
         E.ValidationSettings(turbulence_load=5.0)
+
+
+def test_findings_read_back(study):
+    """Issue 24 item 5: the quick run's findings (shared shape) state the source's claims, the PI asymmetry among
+    them, and say that the steady-state comparison is against windcontrol's own model."""
+    from windcontrol.studies.findings import check_findings
+
+    res, out, _ = study
+    rows = check_findings(json.loads((out / "results.json").read_text())["findings"])
+    claims = " | ".join(r["claim"] for r in rows)
+    for key in ("matches the turbine very closely", "load increase overshoots", "steady error persists",
+                "ten times too slow", "active compensation", "without inertia emulation"):
+        assert key in claims, key
+    steady = next(r for r in rows if "very closely" in r["claim"])
+    assert "windcontrol's own turbine model" in steady["quantity"] and "wind-tunnel" in steady["quantity"]
+    assert steady["holds"] is True  # the same tolerances as test_steady_state_matches_turbine_model
+    for r in rows:
+        assert r["source"].startswith("Derricott & Hanson")
+    src = [r for r in res.steps if r["source_pi"]]
+    assert len(src) == 2 and all(r["ki"] == pytest.approx(0.1 * EmulatorConfig().ki) for r in src)
+    html = (out / "report.html").read_text()
+    assert html.index("Findings") < html.index("Steady state at")
+
+
+def test_step_shape_on_analytic_responses():
+    """Overshoot and settling against closed forms: a first-order step 1 − e^(−t/τ) settles into 5 % at τ ln 20
+    with no overshoot; a second-order step (ζ = 0.3) overshoots by exp(−πζ/√(1 − ζ²)) = 37.2 %. Tolerances: one
+    sample of the 1 ms grid, 0.1 % points of overshoot (the sampled peak)."""
+    import math
+
+    t = np.arange(0.0, 10.0, 1e-3)
+    tau = 0.5
+    s = E.step_shape(t, 2.0 + 1.0 * (1 - np.exp(-t / tau)), 3.0, 2.0)
+    assert s["overshoot_pct"] == 0.0
+    assert s["settle_time"] == pytest.approx(tau * math.log(20), abs=1e-3)
+    z, wn = 0.3, 6.0
+    wd = wn * math.sqrt(1 - z * z)
+    y = 1 - np.exp(-z * wn * t) * (np.cos(wd * t) + z / math.sqrt(1 - z * z) * np.sin(wd * t))
+    s = E.step_shape(t, 5.0 - 2.0 * y, 3.0, 5.0)  # a downward step (a load increase slows the rotor)
+    assert s["overshoot_pct"] == pytest.approx(100 * math.exp(-math.pi * z / math.sqrt(1 - z * z)), abs=0.1)
+    assert E.step_shape(t[:100], np.full(100, 2.0), 3.0, 2.0)["settle_time"] == math.inf  # never arrives

@@ -17,10 +17,11 @@ Transitions (checked every controller sample, in this priority):
 
 V̄ is a first-order average of the anemometer (``wind`` measurement) over ``wind_window``. Commands: idling —
 pitch to feather at the normal rate, no torque; start-up — pitch to fine at the start-up rate, no torque;
-production — the wrapped controller's commands; normal shutdown — pitch to feather at the normal rate, torque of
-the wrapped controller ramped down to zero at ``shutdown_torque_rate`` (the generator brakes while the pitch
-moves, then lets go); emergency — pitch to feather at the emergency rate, torque of
-the wrapped controller or zero (``emergency_torque``).
+production — the wrapped controller's commands (its state re-initialised on entering production, so that it
+starts from the measured pitch and speed: a bumpless transfer); normal shutdown — pitch to feather at the normal
+rate, torque of the wrapped controller ramped down to zero at ``shutdown_torque_rate`` (the generator brakes while
+the pitch moves, then lets go); emergency — pitch to feather at the emergency rate, torque of the wrapped
+controller or zero (``emergency_torque``).
 
 The machine decides from the measurements alone, so :func:`supervisor_trace` replays it on a logged measurement
 history (``<name>_meas`` signals of a :class:`~windcontrol.sim.SimResult`) and lists every transition with its
@@ -209,8 +210,13 @@ class SupervisedController:
         omega, wind, vib = measurement[n_in], measurement[n_in + 1], measurement[n_in + 2]
         pitch_m = measurement[n_in + 3]
         fault = measurement[n_in + 4] if self.fault is not None else 0.0
-        inner_state, cmd = self.inner.step(params, state.inner, measurement[:n_in], t)
         mode, cause, v_avg, w_f, acc = _decide(s, dt, state, omega, wind, vib, fault, pitch_m)
+        # bumpless transfer: entering production the inner controller starts afresh from the measurements (its
+        # state went stale while the supervisor commanded; e.g. a restart at 24 m/s with the blades feathered)
+        entering = (mode == PROD) & (state.mode != PROD) & (state.started != 0)
+        inner_in = jax.tree_util.tree_map(lambda a, b: jnp.where(entering, a, b), self.inner.init(params),
+                                          state.inner)
+        inner_state, cmd = self.inner.step(params, inner_in, measurement[:n_in], t)
         i_q, i_b = self._idx
         q_in, b_in = cmd[i_q], cmd[i_b]
         first = state.started == 0

@@ -32,7 +32,7 @@ import logging
 import math
 import tempfile
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -49,26 +49,35 @@ log = logging.getLogger(__name__)
 _DEFAULT_LOADS = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0)
 
 
+#: the source's slow PI: Derricott & Hanson give no numbers, only that Kp was the largest stable one and that the PI
+#: "would need to be in the order of ten times faster"; emulated as the loop's Kp with a tenth of its Ki
+SOURCE_PI_KI_FACTOR = 0.1
+
+
 @dataclass(frozen=True)
 class StepCase:
-    """One load step: resistance ``load_from`` → ``load_to`` [Ω] with compensation and inertia emulation on or off."""
+    """One load step: resistance ``load_from`` → ``load_to`` [Ω] with compensation and inertia emulation on or off;
+    ``source_pi``: the compensation PI slowed as in the source (Ki × :data:`SOURCE_PI_KI_FACTOR`)."""
 
     load_from: float
     load_to: float
     compensation: bool
     inertia: bool = True
+    source_pi: bool = False
 
     @property
     def name(self) -> str:
         kind = "load increase" if self.load_to < self.load_from else "load decrease"
         comp = "compensation on" if self.compensation else "compensation off"
         inertia = "" if self.inertia else ", inertia emulation off"
-        return f"{kind} {self.load_from:g}→{self.load_to:g} Ω, {comp}{inertia}"
+        pi = ", source-like PI (Ki/10)" if self.source_pi else ""
+        return f"{kind} {self.load_from:g}→{self.load_to:g} Ω, {comp}{inertia}{pi}"
 
 
 def _default_steps() -> tuple[StepCase, ...]:
     return (StepCase(3.0, 1.5, True), StepCase(3.0, 1.5, False), StepCase(1.5, 3.0, True),
-            StepCase(1.5, 3.0, False), StepCase(3.0, 1.5, True, False), StepCase(1.5, 3.0, True, False))
+            StepCase(1.5, 3.0, False), StepCase(3.0, 1.5, True, False), StepCase(1.5, 3.0, True, False),
+            StepCase(3.0, 1.5, True, source_pi=True), StepCase(1.5, 3.0, True, source_pi=True))
 
 
 @dataclass(frozen=True)
@@ -140,7 +149,8 @@ class ValidationSettings:
         """Reduced size (≈ 30 s of loop time): the two ends of the load bank, the compensation steps and one step
         without inertia emulation, shorter runs, 6 s of turbulent wind per case."""
         steps = (StepCase(3.0, 1.5, True), StepCase(3.0, 1.5, False), StepCase(1.5, 3.0, True),
-                 StepCase(1.5, 3.0, False), StepCase(3.0, 1.5, True, False))
+                 StepCase(1.5, 3.0, False), StepCase(3.0, 1.5, True, False),
+                 StepCase(3.0, 1.5, True, source_pi=True), StepCase(1.5, 3.0, True, source_pi=True))
         return cls(loads=(1.0, 12.0), settle=1.0, average=0.8, steps=steps, step_at=0.5, step_after=2.0, seed=seed,
                    turbulence_time=6.0)
 
@@ -156,6 +166,7 @@ class ValidationResult:
     """What the study measured: one row per load and per step (dicts of SI numbers), the step traces."""
 
     settings: ValidationSettings
+    findings: list[dict[str, Any]] = field(default_factory=list)
     steady: list[dict[str, Any]] = field(default_factory=list)
     steps: list[dict[str, Any]] = field(default_factory=list)
     traces: list[dict[str, np.ndarray]] = field(default_factory=list)
@@ -320,6 +331,8 @@ def load_step(bench: _Bench, turbine: Any, case: StepCase, s: ValidationSettings
 
     cfg = EmulatorConfig(period=s.period, wind=s.wind, compensation=case.compensation,
                          inertia_emulation=case.inertia, io_timeout=s.io_timeout)
+    if case.source_pi:
+        cfg = replace(cfg, ki=cfg.ki * SOURCE_PI_KI_FACTOR)
     out = bench.run(case.load_from, s.step_at + s.step_after, before["omega"], cfg, make_on_tick=make_step)
     t = np.array([x["t"] for x in out]) - ev.get("t", s.step_at)
     om = np.array([x["omega"] for x in out])
@@ -340,8 +353,41 @@ def load_step(bench: _Bench, turbine: Any, case: StepCase, s: ValidationSettings
            "end_error_pct": 100.0 * (final / final_model - 1.0),
            "track_rms_pct_of_step": 100.0 * float(np.sqrt(np.mean((om[m] - model[m]) ** 2))) / abs(dw),
            "track_rms_pct_of_step_rig": 100.0 * float(np.sqrt(np.mean((om[m] - model_rig[m]) ** 2))) / abs(dw),
+           **step_shape(t[m], om[m], after["omega"], before["omega"]),
+           "source_pi": case.source_pi, "kp": cfg.kp, "ki": cfg.ki,
            "tripped": bool(any(x["tripped"] for x in out))}
     return row, {"name": case.name, "t": t, "omega": om, "omega_model": model, "omega_model_rig": model_rig}
+
+
+def step_shape(t: np.ndarray, omega: np.ndarray, omega_final: float, omega_start: float,
+               band: float = 0.05) -> dict[str, float]:
+    """Overshoot and settling of a measured step response (the source's Figs. 36–37 read as numbers).
+
+    Parameters
+    ----------
+    t : times after the step [s];  omega : measured speed [rad/s]
+    omega_final, omega_start : the model's equilibria after and before the step [rad/s]
+    band : settling band as a fraction of the step [-]
+
+    Returns
+    -------
+    ``overshoot_pct``: largest excursion beyond ``omega_final`` in the step's direction [% of the step];
+    ``settle_time``: from the step until the speed stays within ``band`` × step of ``omega_final`` [s] (inf: never
+    within the record); ``end_offset_pct``: mean offset from ``omega_final`` over the last 20 % [% of the step],
+    positive on the start's side (an error left behind)
+    """
+    dw = omega_final - omega_start
+    e = (np.asarray(omega, float) - omega_final) / dw  # 0 at the target, −1 at the start, > 0 beyond it
+    over = float(max(np.max(e), 0.0)) * 100.0
+    outside = np.flatnonzero(np.abs(e) > band)
+    if outside.size == 0:
+        settle = 0.0
+    elif outside[-1] == e.size - 1:
+        settle = math.inf
+    else:
+        settle = float(t[outside[-1] + 1] - t[0])
+    tail = e[int(0.8 * e.size):]
+    return {"overshoot_pct": over, "settle_time": settle, "end_offset_pct": float(-np.mean(tail)) * 100.0}
 
 
 def turbulence_wind(turbine: Any, s: ValidationSettings) -> Any:
@@ -456,6 +502,7 @@ def run(settings: ValidationSettings, out: str | Path,
     from windcontrol.models.turbine import load_turbine
     from windcontrol.plotting.emulator import validation_figures
     from windcontrol.report import Report, writable_folder
+    from windcontrol.studies.findings import add_findings_table
 
     if not isinstance(settings, ValidationSettings):
         raise ConfigError(f"settings: expected ValidationSettings, found {type(settings).__name__}")
@@ -497,7 +544,12 @@ def run(settings: ValidationSettings, out: str | Path,
     finally:  # the remembered equilibria of this turbine object
         for key in [k for k in _STEADY_CACHE if k[0] == id(turbine)]:
             del _STEADY_CACHE[key]
+    result.findings = findings(result)
     report = Report("Emulator validation: virtual rig vs turbine model", out)
+    report.text("The virtual rig (its own process, reached only through its serial ports) is compared with "
+                "windcontrol's own turbine model — not with wind-tunnel data of a real turbine, which the source had "
+                "and this study does not: every steady-state 'error' below is emulator against model.")
+    add_findings_table(report, result.findings)
     report.settings({k: (v if not isinstance(v, tuple) else str(v)) for k, v in asdict(s).items()})
     report.heading(f"Steady state at {s.wind:g} m/s across the load bank")
     report.text("The loop starts at the model's equilibrium for each load (compensation on, inertia emulation off) "
@@ -526,8 +578,97 @@ def run(settings: ValidationSettings, out: str | Path,
         report.table(result.turbulence, "Rig speed vs the simulated turbine", csv_name="turbulence.csv")
     for fig, name, caption in validation_figures(result):
         report.figure(fig, name, caption)
-    (out / "results.json").write_text(json.dumps({"steady": result.steady, "steps": result.steps,
-                                                  "turbulence": result.turbulence}, indent=1))
+    (out / "results.json").write_text(json.dumps({"findings": result.findings, "steady": result.steady,
+                                                  "steps": result.steps, "turbulence": result.turbulence},
+                                                 indent=1, default=_json_number))
     result.report_path = report.write()
     done("report")
     return result
+
+
+def _json_number(o: Any) -> Any:
+    if isinstance(o, np.floating | np.integer | np.bool_):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+_SRC = "Derricott & Hanson"
+
+
+def _step(rows: list[dict[str, Any]], increase: bool, source_pi: bool) -> dict[str, Any] | None:
+    return next((r for r in rows if r["compensation"] and r["inertia_emulation"] and r["source_pi"] == source_pi
+                 and (r["load_to"] < r["load_from"]) == increase), None)
+
+
+def _fmt_t(x: float) -> str:
+    return "never (within the record)" if not math.isfinite(x) else f"{x:.2f} s"
+
+
+def findings(result: ValidationResult) -> list[dict[str, Any]]:
+    """The source's claims judged on this study's numbers (shape of :mod:`windcontrol.studies.findings`)."""
+    from windcontrol.studies.findings import NOT_ATTEMPTED, finding
+
+    rows: list[dict[str, Any]] = []
+    st = [r for r in result.steady if not r["tripped"]]
+    if st:
+        e_p = max(abs(r["power_err_pct"]) for r in st)
+        e_w = max(abs(r["rpm_err_pct"]) for r in st)
+        rows.append(finding(
+            "under steady conditions the emulation matches the turbine very closely", f"{_SRC}, §10.2 (Figs. 29–35)",
+            "largest |emulator − model| over the load bank: power, rpm [%] — against windcontrol's own turbine "
+            "model (emulator.reference.steady_state), not the source's wind-tunnel data",
+            f"power {e_p:.2f} %, rpm {e_w:.2f} % ({len(st)} loads)", "power ≤ 3 %, rpm ≤ 1 % (meter noise 0.2 %)",
+            e_p <= 3.0 and e_w <= 1.0, "" if e_p <= 3.0 and e_w <= 1.0 else "the emulator misses the model"))
+    inc_s, dec_s = _step(result.steps, True, True), _step(result.steps, False, True)
+    inc, dec = _step(result.steps, True, False), _step(result.steps, False, False)
+    pi = "the loop's Kp, Ki/10 (the source gives no gains: its PI 'would need to be ten times faster')"
+    if inc_s and dec_s:
+        rows.append(finding(
+            "a load increase overshoots the reference before settling (source PI)", f"{_SRC}, §10.3, Fig. 36",
+            f"speed overshoot beyond the model's new equilibrium [% of the step], PI: {pi}",
+            f"increase {inc_s['overshoot_pct']:.1f} %, decrease {dec_s['overshoot_pct']:.1f} %",
+            "overshoot > 5 % on the increase and larger than on the decrease",
+            inc_s["overshoot_pct"] > 5.0 and inc_s["overshoot_pct"] > dec_s["overshoot_pct"],
+            "no overshoot asymmetry on the virtual rig: its loop is the same for both directions"))
+        longer = dec_s["settle_time"] > 1.5 * inc_s["settle_time"]
+        rows.append(finding(
+            "after a load decrease a steady error persists considerably longer than after an increase (source PI)",
+            f"{_SRC}, §10.3, Fig. 37", f"time to stay within 5 % of the step [s]; mean offset over the last 20 % of "
+            f"the record [% of the step], PI: {pi}",
+            f"decrease {_fmt_t(dec_s['settle_time'])} ({dec_s['end_offset_pct']:.1f} %), increase "
+            f"{_fmt_t(inc_s['settle_time'])} ({inc_s['end_offset_pct']:.1f} %)",
+            "decrease settles > 1.5 × later", longer,
+            "" if longer else "the decrease does not settle later than the increase here"))
+    else:
+        rows.append(finding("a load increase overshoots, a decrease leaves a longer steady error (source PI)",
+                            f"{_SRC}, §10.3, Figs. 36–37", "source-PI load steps", "not run", "both steps run",
+                            NOT_ATTEMPTED, "the settings run no source-PI load steps"))
+    if inc_s and inc:
+        ratio = inc_s["settle_time"] / max(inc["settle_time"], 1e-9)
+        rms = (inc_s["track_rms_pct_of_step"], inc["track_rms_pct_of_step"])
+        rows.append(finding(
+            "the source's PI is about ten times too slow to emulate the turbine's dynamics",
+            f"{_SRC}, §11 Further work", "load increase: settling time and RMS tracking error of the model transient "
+            "[% of the step], source-like PI vs the loop's tuned PI",
+            f"settling {_fmt_t(inc_s['settle_time'])} vs {_fmt_t(inc['settle_time'])} (ratio {ratio:.2g}); RMS "
+            f"{rms[0]:.1f} % vs {rms[1]:.1f} %", "the source-like PI tracks worse (larger RMS) and settles later",
+            rms[0] > rms[1] and ratio > 1.0, "" if rms[0] > rms[1] and ratio > 1.0 else
+            "the slower integral does not degrade the step on the virtual rig"))
+    off = [r for r in result.steps if not r["compensation"] and r["inertia_emulation"]]
+    if off and inc and dec:
+        worst_on = max(abs(inc["end_error_pct"]), abs(dec["end_error_pct"]))
+        best_off = min(abs(r["end_error_pct"]) for r in off)
+        rows.append(finding(
+            "active compensation (feedback PI) removes the steady-state error the rig's losses leave",
+            f"{_SRC}, abstract and §9.5.3", "end speed error against the model [%], compensation on vs off",
+            f"on ≤ {worst_on:.2f} %, off ≥ {best_off:.2f} %", "on < 1 % < off", worst_on < 1.0 < best_off))
+    no_inertia = [r for r in result.steps if not r["inertia_emulation"]]
+    if no_inertia:
+        r = no_inertia[0]
+        rows.append(finding(
+            "without inertia emulation the rig answers with its own (smaller) inertia, not the turbine's",
+            f"{_SRC}, §9.6 and §10.3 (inertia never implemented)",
+            "RMS difference from the J_t and the J_rig model transients [% of the step]",
+            f"J_t {r['track_rms_pct_of_step']:.1f} %, J_rig {r['track_rms_pct_of_step_rig']:.1f} %",
+            "closer to J_rig", r["track_rms_pct_of_step_rig"] < r["track_rms_pct_of_step"]))
+    return rows

@@ -16,7 +16,7 @@ Scenario (one timeline, seeded turbulence):
   supervisor must catch the run-away rotor by overspeed or acceleration);
 * **yaw** (:mod:`windcontrol.control.yaw`, its own nacelle plant, run first and coupled one way): the wind
   direction steps 20° during the calm hold (below cut-in: no action until the averaged wind passes cut-in), steps
-  10° at ≈ 8 m/s on the ramp up (below the 15° region-2 threshold: no action, until region 3 lowers the threshold to
+  10° at ≈ 9.5 m/s on the ramp up (below the 15° region-2 threshold: no action, until region 3 lowers the threshold to
   8°), and drifts slowly in region 3 on the ramp down; a small first-order direction turbulence runs throughout.
   The rotor then sees the wind component normal to it, V cos(yaw error). The same direction record with a short
   averaging window shows what the averaging saves in duty cycle;
@@ -58,7 +58,9 @@ class FullRangeSettings:
     wind_calm, wind_storm, wind_end : their winds [m/s]
     grid_loss_after : time of the grid loss after the start of the last hold [s]
     turbulence_class : IEC category of the turbulence;  dt_plant, dt_ctrl : [s]
-    direction_sigma_deg, direction_tau : the direction turbulence (std [deg], time constant [s])
+    direction_sigma_deg, direction_tau : the timeline's small direction turbulence (std [deg], time constant [s])
+    duty_sigma_deg, duty_tau : the direction turbulence of the duty-cycle comparison (about the lateral turbulence
+        of class B at 8 m/s: σ_v/V ≈ 7°, L_v/V ≈ 14 s) [deg], [s]
     drift_deg_s : the slow drift in region 3 [deg/s];  yaw_window, short_window : the averaging windows [s]
     v_annual : Rayleigh annual mean winds of the energy comparison [m/s];  low_speed_factor : the second constant
         speed as a fraction of rated [-]
@@ -81,8 +83,10 @@ class FullRangeSettings:
     turbulence_class: str = "B"
     dt_plant: float = 0.01
     dt_ctrl: float = 0.05
-    direction_sigma_deg: float = 2.0
+    direction_sigma_deg: float = 1.0
     direction_tau: float = 20.0
+    duty_sigma_deg: float = 5.0
+    duty_tau: float = 10.0
     drift_deg_s: float = 0.03
     yaw_window: float = 30.0
     short_window: float = 3.0
@@ -92,7 +96,8 @@ class FullRangeSettings:
     def __post_init__(self) -> None:
         require_positive(self, ("hold_calm", "ramp_up", "hold_storm", "ramp_down", "hold_calm_2", "ramp_restart",
                                 "hold_end", "wind_calm", "wind_storm", "wind_end", "grid_loss_after", "dt_plant",
-                                "dt_ctrl", "direction_sigma_deg", "direction_tau", "drift_deg_s", "yaw_window",
+                                "dt_ctrl", "direction_sigma_deg", "direction_tau", "duty_sigma_deg", "duty_tau",
+                                "drift_deg_s", "yaw_window",
                                 "short_window", "low_speed_factor"), "settings.")
         if not isinstance(self.seeds, int) or isinstance(self.seeds, bool) or self.seeds < 1:
             raise ConfigError(f"settings.seeds: expected an integer >= 1, found {self.seeds!r}")
@@ -176,26 +181,30 @@ def _turbulent_wind(s: FullRangeSettings, turbine: Any, seed: int, t: np.ndarray
 
 
 def direction_record(s: FullRangeSettings, t: np.ndarray, seed: int) -> tuple[np.ndarray, dict[str, float]]:
-    """Wind direction [rad] at ``t`` [s]: the 20° step in the calm hold, the 10° step at ≈ 8 m/s on the ramp up,
+    """Wind direction [rad] at ``t`` [s]: the 20° step in the calm hold, the 10° step at ≈ 9.5 m/s on the ramp up,
     the slow drift of 12° in region 3 from the start of the ramp down, and first-order direction
     turbulence (std ``direction_sigma_deg``, time constant ``direction_tau``, seed ``seed + 500``). Returns the
     record and the event times [s]."""
     t_step1 = 0.4 * s.hold_calm
-    t_step2 = s.hold_calm + s.ramp_up * (8.0 - s.wind_calm) / (s.wind_storm - s.wind_calm)
+    t_step2 = s.hold_calm + s.ramp_up * (9.5 - s.wind_calm) / (s.wind_storm - s.wind_calm)
     t_drift = s.hold_calm + s.ramp_up + s.hold_storm
     drift_len = 12.0 / s.drift_deg_s
     d = np.where(t >= t_step1, 20.0, 0.0) + np.where(t >= t_step2, 10.0, 0.0)
     d = d + s.drift_deg_s * np.clip(t - t_drift, 0.0, drift_len)
-    dt = float(t[1] - t[0])
-    rng = np.random.default_rng(seed + 500)
-    a = math.exp(-dt / s.direction_tau)
-    w = rng.standard_normal(t.size) * s.direction_sigma_deg * math.sqrt(1 - a * a)
-    n = np.empty_like(w)
-    n[0] = 0.0
-    for k in range(1, t.size):  # a first-order filter on the host (a few 10^4 samples at the yaw rate)
-        n[k] = a * n[k - 1] + w[k]
+    n = _direction_noise(t, s.direction_sigma_deg, s.direction_tau, seed + 500)
     return np.radians(d + n), {"step_calm": t_step1, "step_region2": t_step2, "drift_start": t_drift,
                                "drift_end": t_drift + drift_len}
+
+
+def _direction_noise(t: np.ndarray, sigma: float, tau: float, seed: int) -> np.ndarray:
+    """First-order (Ornstein–Uhlenbeck) direction turbulence [deg] of std ``sigma`` [deg], time constant ``tau``
+    [s] on the uniform grid ``t`` [s], seeded."""
+    import scipy.signal
+
+    dt = float(t[1] - t[0])
+    a = math.exp(-dt / tau)
+    w = np.random.default_rng(seed).standard_normal(t.size) * sigma * math.sqrt(1 - a * a)
+    return scipy.signal.lfilter([1.0], [1.0, -a], w)
 
 
 def _grid_f(base_f: Callable, i_q: int, x: Any, u: Any, d: Any, p: Any) -> Any:
@@ -238,10 +247,12 @@ def _yaw_runs(s: FullRangeSettings, turbine: Any, wind_hub: np.ndarray, t_plant:
     t = _YAW_DT * np.arange(n + 1)
     direction, times = direction_record(s, t, s.seed)
     v = np.interp(t, t_plant, wind_hub)
+    noise = np.radians(_direction_noise(t, s.duty_sigma_deg, s.duty_tau, s.seed + 700))
     out: dict[str, Any] = {"t": t[:-1], "direction": direction[:-1], "times": times}
-    for key, window in (("long", s.yaw_window), ("short", s.short_window)):
+    for key, window, rec in (("long", s.yaw_window, direction), ("duty_long", s.yaw_window, noise),
+                             ("duty_short", s.short_window, noise)):
         ctrl = YawController(_YAW_DT, YawSettings.for_turbine(turbine, window=window))
-        res = simulate(yaw_plant(), ctrl, np.stack([direction, v], axis=1), duration=s.duration, dt_plant=_YAW_DT,
+        res = simulate(yaw_plant(), ctrl, np.stack([rec, v], axis=1), duration=s.duration, dt_plant=_YAW_DT,
                        x0=[0.0], log=["yaw", "yaw_error", "yaw_rate_cmd", "yaw_error_meas", "wind_meas"])
         moving, events = yaw_trace(ctrl, res["yaw_error_meas"], res["wind_meas"])
         out.setdefault("wind", np.asarray(res["wind_meas"]))
@@ -488,7 +499,7 @@ def _supervisor_findings(s: FullRangeSettings, turbine: Any, ctrl: Any, res: Any
 
 
 def _yaw_findings(s: FullRangeSettings, yaw: dict[str, Any]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    L, S = yaw["long"], yaw["short"]
+    L, DL, DS = yaw["long"], yaw["duty_long"], yaw["duty_short"]
     ys = L["settings"]
     t = yaw["t"]
     dt = float(t[1] - t[0])
@@ -511,15 +522,16 @@ def _yaw_findings(s: FullRangeSettings, yaw: dict[str, Any]) -> tuple[list[dict[
                         "no yaw motion while V̄ < cut-in; the realignment comes after V̄ passes cut-in",
                         still == 0.0 and first >= t_in, "" if first >= t_in else "realigned below cut-in"))
     # 2 averaging reduces the duty cycle
-    n_l, n_s = len(starts), sum(e.event.startswith("release") for e in S["events"])
-    f_l, f_s = float(np.mean(L["moving"])), float(np.mean(S["moving"]))
+    n_l, n_s = (sum(e.event.startswith("release") for e in D["events"]) for D in (DL, DS))
+    f_l, f_s = float(np.mean(DL["moving"])), float(np.mean(DS["moving"]))
     m.update(yaw_starts=(n_l, n_s), yaw_moving=(f_l, f_s))
     rows.append(_row("averaging the yaw error over tens of seconds reduces the duty cycle", _SRC_YAW,
                         f"realignments and time moving with a {ys.window:g} s vs a {s.short_window:g} s window "
-                        "(same direction record)", f"{n_l} vs {n_s} starts; {100 * f_l:.2f} % vs {100 * f_s:.2f} % "
+                        f"(one record of direction turbulence, σ {s.duty_sigma_deg:g}°, τ {s.duty_tau:g} s)",
+                        f"{n_l} vs {n_s} starts; {100 * f_l:.2f} % vs {100 * f_s:.2f} % "
                         "of the time", "fewer starts with the long window", n_l < n_s,
                         "" if n_l < n_s else "the short window did not start more often on this record"))
-    # 3 region-2 threshold: the 10° step at 8 m/s waits
+    # 3 region-2 threshold: the 10° step at 9.5 m/s waits
     region3 = v_avg > ys.wind_rated
     t_r3 = float(t[np.argmax(region3 & (t > times["step_region2"]))])
     waiting = [e for e in starts if times["step_region2"] <= e.time < t_r3]
@@ -528,7 +540,7 @@ def _yaw_findings(s: FullRangeSettings, yaw: dict[str, Any]) -> tuple[list[dict[
     e2 = [math.degrees(abs(e.error_avg)) + shift for e in r2]
     rows.append(_row("region 2: realign when the averaged yaw error exceeds ≈ 15°", _SRC_YAW,
                         "averaged error at region-2 starts (before the first turn step) [deg]; starts between the "
-                        "10° step at ≈ 8 m/s and region 3",
+                        "10° step at ≈ 9.5 m/s and region 3",
                         f"{_fmt(e2, 'deg')}; {len(waiting)}", "every region-2 start at |ē| > 15°; the 10° error waits "
                         "(0 starts)", bool(r2) and all(x > 15.0 for x in e2) and not waiting,
                         "" if not waiting else "a region-2 start below 15°"))

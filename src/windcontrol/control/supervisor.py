@@ -21,7 +21,7 @@ production — the wrapped controller's commands (its state re-initialised on en
 starts from the measured pitch and speed: a bumpless transfer); normal shutdown — pitch to feather at the normal
 rate, torque of the wrapped controller ramped down to zero at ``shutdown_torque_rate`` (the generator brakes while
 the pitch moves, then lets go); emergency — pitch to feather at the emergency rate, torque of the wrapped
-controller or zero (``emergency_torque``).
+controller ramped down as in a normal shutdown ("hold") or zero at once ("zero", ``emergency_torque``).
 
 The machine decides from the measurements alone, so :func:`supervisor_trace` replays it on a logged measurement
 history (``<name>_meas`` signals of a :class:`~windcontrol.sim.SimResult`) and lists every transition with its
@@ -62,7 +62,7 @@ class SupervisorSettings:
     omega_overspeed : emergency threshold [rad/s];  accel_max : emergency |Ω̇| [rad/s²]
     vibration_max : emergency |tower-top velocity| [m/s];  accel_tau : filter of the speed derivative [s]
     pitch_fine, pitch_feather : [rad];  rate_startup, rate_normal, rate_emergency : pitch rates [rad/s]
-    emergency_torque : "hold" (wrapped controller's torque) or "zero";  initial_mode : index into MODES
+    emergency_torque : "hold" (wrapped controller's torque, ramped down at ``shutdown_torque_rate``) or "zero";  initial_mode : index into MODES
     shutdown_torque_rate : ramp of the generator torque to zero in a normal shutdown [N m/s] (inf: at once)
     feather_tolerance : measured pitch this close to feather ends a normal shutdown [rad]
     """
@@ -225,9 +225,9 @@ class SupervisedController:
         rate = jnp.where(mode == START, s.rate_startup, jnp.where(mode == EMERG, s.rate_emergency, s.rate_normal))
         b_sup = b_prev + jnp.clip(target - b_prev, -rate * dt, rate * dt)
         pitch = jnp.where(mode == PROD, b_in, b_sup)
-        q_emerg = q_in if s.emergency_torque == "hold" else 0.0 * q_in
         q_prev = jnp.where(first, q_in, state.torque_cmd)
         q_stop = jnp.minimum(jnp.maximum(q_prev - s.shutdown_torque_rate * dt, 0.0), q_in)
+        q_emerg = q_stop if s.emergency_torque == "hold" else 0.0 * q_in
         torque = jnp.where(mode == PROD, q_in, jnp.where(mode == STOP, q_stop, jnp.where(mode == EMERG, q_emerg, 0.0)))
         out = cmd.at[i_q].set(torque).at[i_b].set(pitch)
         new = SupervisorState(mode, cause, v_avg, w_f, acc, pitch, torque, jnp.ones((), dtype=jnp.float64),

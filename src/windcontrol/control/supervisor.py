@@ -62,7 +62,8 @@ class SupervisorSettings:
     omega_overspeed : emergency threshold [rad/s];  accel_max : emergency |Ω̇| [rad/s²]
     vibration_max : emergency |tower-top velocity| [m/s];  accel_tau : filter of the speed derivative [s]
     pitch_fine, pitch_feather : [rad];  rate_startup, rate_normal, rate_emergency : pitch rates [rad/s]
-    emergency_torque : "hold" (wrapped controller's torque, ramped down at ``shutdown_torque_rate``) or "zero";  initial_mode : index into MODES
+    emergency_torque : "hold" (wrapped controller's torque, ramped down at ``shutdown_torque_rate``) or "zero"
+    initial_mode : index into MODES
     shutdown_torque_rate : ramp of the generator torque to zero in a normal shutdown [N m/s] (inf: at once)
     feather_tolerance : measured pitch this close to feather ends a normal shutdown [rad]
     """

@@ -178,20 +178,22 @@ def test_findings_read_back(study):
     assert html.index("Findings") < html.index("Steady state at")
 
 
-def test_step_shape_on_analytic_responses():
-    """Overshoot and settling against closed forms: a first-order step 1 − e^(−t/τ) settles into 5 % at τ ln 20
-    with no overshoot; a second-order step (ζ = 0.3) overshoots by exp(−πζ/√(1 − ζ²)) = 37.2 %. Tolerances: one
-    sample of the 1 ms grid, 0.1 % points of overshoot (the sampled peak)."""
+def test_error_shape_on_analytic_responses():
+    """Overshoot and settling against closed forms: a first-order error e^(−t/τ) settles into 10 % of its peak at
+    τ ln 10 with no overshoot; the error 1 − y of a second-order step (ζ = 0.3) overshoots past zero by
+    exp(−πζ/√(1 − ζ²)) = 37.2 %. Tolerances: one sample of the 1 ms grid; 0.1 % points (the sampled extremum)."""
     import math
 
     t = np.arange(0.0, 10.0, 1e-3)
     tau = 0.5
-    s = E.step_shape(t, 2.0 + 1.0 * (1 - np.exp(-t / tau)), 3.0, 2.0)
-    assert s["overshoot_pct"] == 0.0
-    assert s["settle_time"] == pytest.approx(tau * math.log(20), abs=1e-3)
+    s = E.error_shape(t, 2.0 * np.exp(-t / tau))
+    assert s["peak"] == 2.0 and s["overshoot_pct"] == 0.0
+    assert s["settle_time"] == pytest.approx(tau * math.log(10), abs=1e-3)
     z, wn = 0.3, 6.0
     wd = wn * math.sqrt(1 - z * z)
     y = 1 - np.exp(-z * wn * t) * (np.cos(wd * t) + z / math.sqrt(1 - z * z) * np.sin(wd * t))
-    s = E.step_shape(t, 5.0 - 2.0 * y, 3.0, 5.0)  # a downward step (a load increase slows the rotor)
+    s = E.error_shape(t, -(1 - y))  # a negative error (measured torque above its reference)
+    assert s["peak"] == -1.0
     assert s["overshoot_pct"] == pytest.approx(100 * math.exp(-math.pi * z / math.sqrt(1 - z * z)), abs=0.1)
-    assert E.step_shape(t[:100], np.full(100, 2.0), 3.0, 2.0)["settle_time"] == math.inf  # never arrives
+    assert E.error_shape(t, np.ones_like(t))["settle_time"] == math.inf  # a steady error: never settles
+    assert E.error_shape(t, 0.01 * np.ones_like(t), floor=0.05)["settle_time"] == 0.0  # inside the noise floor

@@ -353,41 +353,57 @@ def load_step(bench: _Bench, turbine: Any, case: StepCase, s: ValidationSettings
            "end_error_pct": 100.0 * (final / final_model - 1.0),
            "track_rms_pct_of_step": 100.0 * float(np.sqrt(np.mean((om[m] - model[m]) ** 2))) / abs(dw),
            "track_rms_pct_of_step_rig": 100.0 * float(np.sqrt(np.mean((om[m] - model_rig[m]) ** 2))) / abs(dw),
-           **step_shape(t[m], om[m], after["omega"], before["omega"]),
+           **{f"torque_error_{k}": v for k, v in _torque_error_shape(out, t, turbine).items()},
            "source_pi": case.source_pi, "kp": cfg.kp, "ki": cfg.ki,
            "tripped": bool(any(x["tripped"] for x in out))}
     return row, {"name": case.name, "t": t, "omega": om, "omega_model": model, "omega_model_rig": model_rig}
 
 
-def step_shape(t: np.ndarray, omega: np.ndarray, omega_final: float, omega_start: float,
-               band: float = 0.05) -> dict[str, float]:
-    """Overshoot and settling of a measured step response (the source's Figs. 36–37 read as numbers).
+def error_shape(t: np.ndarray, error: np.ndarray, floor: float = 0.0, band: float = 0.1) -> dict[str, float]:
+    """Overshoot and settling of the compensation PI's torque error after a step at t = 0 (the source's Figs. 36–37,
+    torque against its reference, read as numbers).
 
     Parameters
     ----------
-    t : times after the step [s];  omega : measured speed [rad/s]
-    omega_final, omega_start : the model's equilibria after and before the step [rad/s]
-    band : settling band as a fraction of the step [-]
+    t : times from the step [s] (t[0] = 0);  error : Q_req − Q_measured, minus its pre-step mean [N m]
+    floor : noise level below which the error counts as settled [N m];  band : settling band, fraction of the peak
 
     Returns
     -------
-    ``overshoot_pct``: largest excursion beyond ``omega_final`` in the step's direction [% of the step];
-    ``settle_time``: from the step until the speed stays within ``band`` × step of ``omega_final`` [s] (inf: never
-    within the record); ``end_offset_pct``: mean offset from ``omega_final`` over the last 20 % [% of the step],
-    positive on the start's side (an error left behind)
+    ``peak``: the error of largest magnitude in the first half of the record [N m]; ``overshoot_pct``: the largest
+    excursion of the opposite sign after it [% of |peak|] (the measured torque overshooting its reference);
+    ``settle_time``: from the step until |error| stays below max(band·|peak|, floor) [s] (inf: not within the
+    record); ``end_error_pct``: mean error over the last 20 % [% of |peak|] (a steady error left)
     """
-    dw = omega_final - omega_start
-    e = (np.asarray(omega, float) - omega_final) / dw  # 0 at the target, −1 at the start, > 0 beyond it
-    over = float(max(np.max(e), 0.0)) * 100.0
-    outside = np.flatnonzero(np.abs(e) > band)
+    e = np.asarray(error, float)
+    half = max(e.size // 2, 1)
+    k = int(np.argmax(np.abs(e[:half])))
+    peak = float(e[k])
+    if peak == 0.0:
+        return {"peak": 0.0, "overshoot_pct": 0.0, "settle_time": 0.0, "end_error_pct": 0.0}
+    opp = -np.sign(peak) * e[k:]
+    over = float(max(np.max(opp), 0.0)) / abs(peak) * 100.0
+    outside = np.flatnonzero(np.abs(e) > max(band * abs(peak), floor))
     if outside.size == 0:
         settle = 0.0
-    elif outside[-1] == e.size - 1:
-        settle = math.inf
     else:
-        settle = float(t[outside[-1] + 1] - t[0])
-    tail = e[int(0.8 * e.size):]
-    return {"overshoot_pct": over, "settle_time": settle, "end_offset_pct": float(-np.mean(tail)) * 100.0}
+        settle = math.inf if outside[-1] == e.size - 1 else float(t[outside[-1] + 1] - t[0])
+    end = float(np.mean(e[int(0.8 * e.size):])) / abs(peak) * 100.0 * np.sign(peak)
+    return {"peak": peak, "overshoot_pct": over, "settle_time": settle, "end_error_pct": end}
+
+
+def _torque_error_shape(out: list[dict], t: np.ndarray, turbine: Any) -> dict[str, float]:
+    """:func:`error_shape` of the PI's torque error in a step run (pre-step mean removed; floor: 3 × its pre-step
+    standard deviation, the meters' noise)."""
+    from windcontrol.emulator.tuning import torque_error
+
+    j_rig = float(turbine.spec.rig.J_rig)
+    e = np.array([torque_error(x, j_rig) for x in out])
+    pre, post = t < 0, t >= 0
+    if pre.sum() < 2 or post.sum() < 2:
+        return {"peak": math.nan, "overshoot_pct": math.nan, "settle_time": math.nan, "end_error_pct": math.nan}
+    e0, sd = float(np.mean(e[pre])), float(np.std(e[pre]))
+    return error_shape(t[post] - t[post][0], e[post] - e0, floor=3.0 * sd)
 
 
 def turbulence_wind(turbine: Any, s: ValidationSettings) -> Any:
@@ -623,20 +639,21 @@ def findings(result: ValidationResult) -> list[dict[str, Any]]:
     inc, dec = _step(result.steps, True, False), _step(result.steps, False, False)
     pi = "the loop's Kp, Ki/10 (the source gives no gains: its PI 'would need to be ten times faster')"
     if inc_s and dec_s:
+        o_i, o_d = inc_s["torque_error_overshoot_pct"], dec_s["torque_error_overshoot_pct"]
         rows.append(finding(
             "a load increase overshoots the reference before settling (source PI)", f"{_SRC}, §10.3, Fig. 36",
-            f"speed overshoot beyond the model's new equilibrium [% of the step], PI: {pi}",
-            f"increase {inc_s['overshoot_pct']:.1f} %, decrease {dec_s['overshoot_pct']:.1f} %",
-            "overshoot > 5 % on the increase and larger than on the decrease",
-            inc_s["overshoot_pct"] > 5.0 and inc_s["overshoot_pct"] > dec_s["overshoot_pct"],
+            f"the PI's torque error Q_req − Q_measured after the step: excursion past zero [% of its peak], PI: {pi}",
+            f"increase {o_i:.1f} %, decrease {o_d:.1f} %",
+            "overshoot > 10 % on the increase and larger than on the decrease", o_i > 10.0 and o_i > o_d,
             "no overshoot asymmetry on the virtual rig: its loop is the same for both directions"))
-        longer = dec_s["settle_time"] > 1.5 * inc_s["settle_time"]
+        t_i, t_d = inc_s["torque_error_settle_time"], dec_s["torque_error_settle_time"]
+        longer = t_d > 1.5 * t_i
         rows.append(finding(
             "after a load decrease a steady error persists considerably longer than after an increase (source PI)",
-            f"{_SRC}, §10.3, Fig. 37", f"time to stay within 5 % of the step [s]; mean offset over the last 20 % of "
-            f"the record [% of the step], PI: {pi}",
-            f"decrease {_fmt_t(dec_s['settle_time'])} ({dec_s['end_offset_pct']:.1f} %), increase "
-            f"{_fmt_t(inc_s['settle_time'])} ({inc_s['end_offset_pct']:.1f} %)",
+            f"{_SRC}, §10.3, Fig. 37", f"torque error: time to stay within 10 % of its peak (or 3 × the meter "
+            f"noise) [s]; its mean over the last 20 % of the record [% of the peak], PI: {pi}",
+            f"decrease {_fmt_t(t_d)} ({dec_s['torque_error_end_error_pct']:.1f} %), increase "
+            f"{_fmt_t(t_i)} ({inc_s['torque_error_end_error_pct']:.1f} %)",
             "decrease settles > 1.5 × later", longer,
             "" if longer else "the decrease does not settle later than the increase here"))
     else:
@@ -644,13 +661,14 @@ def findings(result: ValidationResult) -> list[dict[str, Any]]:
                             f"{_SRC}, §10.3, Figs. 36–37", "source-PI load steps", "not run", "both steps run",
                             NOT_ATTEMPTED, "the settings run no source-PI load steps"))
     if inc_s and inc:
-        ratio = inc_s["settle_time"] / max(inc["settle_time"], 1e-9)
+        t_s, t_0 = inc_s["torque_error_settle_time"], inc["torque_error_settle_time"]
+        ratio = t_s / max(t_0, 1e-9) if math.isfinite(t_0) else math.nan
         rms = (inc_s["track_rms_pct_of_step"], inc["track_rms_pct_of_step"])
         rows.append(finding(
             "the source's PI is about ten times too slow to emulate the turbine's dynamics",
             f"{_SRC}, §11 Further work", "load increase: settling time and RMS tracking error of the model transient "
-            "[% of the step], source-like PI vs the loop's tuned PI",
-            f"settling {_fmt_t(inc_s['settle_time'])} vs {_fmt_t(inc['settle_time'])} (ratio {ratio:.2g}); RMS "
+            "[% of the step], source-like PI vs the loop's tuned PI (torque-error settling as above)",
+            f"settling {_fmt_t(t_s)} vs {_fmt_t(t_0)} (ratio {ratio:.2g}); RMS "
             f"{rms[0]:.1f} % vs {rms[1]:.1f} %", "the source-like PI tracks worse (larger RMS) and settles later",
             rms[0] > rms[1] and ratio > 1.0, "" if rms[0] > rms[1] and ratio > 1.0 else
             "the slower integral does not degrade the step on the virtual rig"))

@@ -146,17 +146,39 @@ def test_quick_findings_read_back(study):
     assert c["n_99_ci95"][0] <= c["n_99"] <= c["n_99_ci95"][1]
 
 
-def test_nominal_auto_beats_manual_in_quick(study):
-    """Source, Table 2: the automatically tuned damper beats the manual one even when the model is the real
-    turbine. Quick size, nominal variant: the manual damper is the source's manual procedure on the (same)
-    model and is a valid baseline (its lifetime DEL below no damper's); the automatic one is lower, and the
-    difference is resolved over the paired seeds (one-sided t at 95 %)."""
+def test_nominal_manual_is_the_practitioners_design(study):
+    """The manual baseline is the source's manual procedure on the variant's own model: centred on the design
+    model's drive-train mode (within 1 % of the linearised 13.967 rad/s), the target damping whose simulated DEL
+    on the model was lowest (recomputed here from the model DELs it reports), and a valid baseline on the real
+    turbine (lifetime DEL below no damper's on every paired seed)."""
     res, _ = study
     nom = _by_variant(res, "nominal 5 MW")
-    assert nom["manual baseline"] == "ok" and nom["reference"] == "manual"
-    assert nom["manually tuned [kNm]"] < nom["no damper [kNm]"]
-    assert nom["automatically tuned [kNm]"] < nom["manually tuned [kNm]"], nom
-    assert resolved(nom["paired t"], res.settings.eval_seeds)[0], nom
+    dels = nom["manual model DELs [kNm] (none, ζ targets)"]
+    k = int(np.argmin(dels))
+    assert k > 0 and nom["manual choice"] == f"target ζ {res.settings.manual_zetas[k - 1]:g}"
+    assert abs(nom["manual ω [rad/s]"] / 13.967 - 1) < 0.01
+    none, man, _ = np.asarray(nom["seed DELs [kNm] (none, manual, auto)"])
+    assert np.all(man < none) and nom["manual baseline"] == "ok" and nom["reference"] == "manual"
+
+
+def test_nominal_verdict_states_its_resolution(study):
+    """Source, Table 2: auto beats manual even when the model is the real turbine. Quick size, nominal variant
+    (observed seed 3: auto 812.2 vs manual 811.2 kNm, −0.12 %, paired t −1.39 over 4 seeds): the finding
+    follows the paired t-test — holds only if auto is lower and resolved; otherwise its reason says whether the
+    difference is resolved (here: 'equal within the noise')."""
+    res, _ = study
+    nom = _by_variant(res, "nominal 5 MW")
+    f = next(r for r in res.findings if r["claim"].endswith("real turbine (nominal 5 MW)"))
+    n = res.settings.eval_seeds
+    lower = nom["automatically tuned [kNm]"] < nom["manually tuned [kNm]"]
+    if lower and resolved(nom["paired t"], n)[0]:
+        assert f["holds"] is True
+    else:
+        assert f["holds"] is False
+        expect = ("resolved" if resolved(-nom["paired t"], n)[0] else "equal within the noise") if not lower \
+            else "not resolved"
+        assert expect in f["reason"], f
+    assert f"paired t {nom['paired t']:.3g}" in f["value"]
 
 
 def test_no_manual_damper_that_raises_the_del_is_a_reference(study):

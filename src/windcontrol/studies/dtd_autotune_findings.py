@@ -12,7 +12,8 @@ import numpy as np
 import scipy.stats
 
 from windcontrol.errors import ConfigError
-from windcontrol.studies.findings import NOT_ATTEMPTED, finding
+from windcontrol.studies.findings import NOT_ATTEMPTED
+from windcontrol.studies.findings import finding as _finding
 
 __all__ = ["SRC", "experiments_for_confidence", "confidence_interval", "resolved", "findings"]
 
@@ -70,6 +71,13 @@ def resolved(t: float, n: int, level: float = 0.95) -> tuple[bool, float]:
     return bool(t > crit), crit
 
 
+def finding(claim: str, source: str, quantity: str, value: str, criterion: str, holds: Any,
+            reason: str = "") -> dict[str, Any]:
+    """:func:`windcontrol.studies.findings.finding`, the reason kept only where the claim does not hold."""
+    h = holds if isinstance(holds, str) else bool(holds)
+    return _finding(claim, source, quantity, value, criterion, h, "" if h is True else reason)
+
+
 def _row_claim(r: dict[str, Any], n_seeds: int) -> tuple[Any, str, str]:
     """(holds, value, reason) of 'auto beats the reference' for one variant row."""
     ok, crit = resolved(r["paired t"], n_seeds)
@@ -81,8 +89,13 @@ def _row_claim(r: dict[str, Any], n_seeds: int) -> tuple[Any, str, str]:
     if r["reference"] != "manual":
         return False, value, (f"no valid manual baseline ({r['manual baseline']}); the automatic damper is "
                               f"compared with no damper instead")
+    worse_resolved = resolved(-r["paired t"], n_seeds)[0]
     if not better:
-        return False, value, "the automatic damper's lifetime DEL is above the manual one's"
+        if worse_resolved:
+            return False, value, (f"the automatic damper's lifetime DEL is above the manual one's, resolved with "
+                                  f"{n_seeds} paired seeds")
+        return False, value, (f"auto and manual equal within the noise: the difference is not resolved with "
+                              f"{n_seeds} paired seeds (|t| {abs(r['paired t']):.2g} < {crit:.3g})")
     if not ok:
         return False, value, f"auto lower, but not resolved with {n_seeds} paired seeds at 95 % (one-sided)"
     return True, value, ""
@@ -112,45 +125,48 @@ def findings(rows: list[dict[str, Any]], autotune: list[Any], confidence: dict[s
                                  f"({r['manual choice']})" for r in rows),
                        "every ratio ≤ 1", not failed,
                        f"failed baseline(s), not used as the reference: {', '.join(failed)}"))
-    ratios, kinds = [], {"prbs": [], "chirp": []}
+    ratios, dev = [], {"prbs": [], "chirp": []}
     for a in autotune:
         kept = [e for e in a.experiments if e.ok]
         if kept:
             ratios.append(max(e.del_shaft for e in kept) / a.ref_del)
         by_idx = {e.index: e.kind for e in a.experiments}
-        for i in a.identified:
-            if i.ok:
-                kinds[by_idx[i.index]].append(i.omega_res)
+        for kind in dev:  # deviations from the variant's own mean of that kind (variants differ in resonance)
+            w = [i.omega_res for i in a.identified if i.ok and by_idx[i.index] == kind]
+            dev[kind] += list(np.asarray(w) - np.mean(w)) if len(w) > 1 else []
     out.append(finding("the experiments add little fatigue: their gearbox-torque DEL stays below normal power "
                        "production's", f"{SRC}, §2.1, Fig. 2", "largest experiment DEL / normal-operation DEL "
                        "(kept experiments, per variant)", ", ".join(f"{x:.3g}" for x in ratios), "every ratio < 1",
                        bool(ratios) and max(ratios) < 1.0, "an experiment's DEL reaches normal operation's"))
-    sp = {k: (float(np.std(v, ddof=1)) if len(v) > 1 else math.nan) for k, v in kinds.items()}
+    sp = {k: (float(np.sqrt(np.mean(np.square(v)))) if len(v) > 1 else math.nan) for k, v in dev.items()}
     have = all(math.isfinite(v) for v in sp.values())
     out.append(finding("PRBS experiments give more consistent results than chirps", f"{SRC}, §2.1",
-                       "spread (std) of the identified resonance over the kept experiments [rad/s], all variants",
-                       f"PRBS {sp['prbs']:.3g} ({len(kinds['prbs'])}), chirp {sp['chirp']:.3g} ({len(kinds['chirp'])})",
-                       "PRBS std < chirp std", (sp["prbs"] < sp["chirp"]) if have else NOT_ATTEMPTED,
-                       "fewer than two kept experiments of a kind" if not have else
+                       "spread (RMS deviation from the variant's mean of that kind) of the identified resonance "
+                       "[rad/s], kept experiments of all variants",
+                       f"PRBS {sp['prbs']:.3g} ({len(dev['prbs'])}), chirp {sp['chirp']:.3g} ({len(dev['chirp'])})",
+                       "PRBS spread < chirp spread", (sp["prbs"] < sp["chirp"]) if have else NOT_ATTEMPTED,
+                       "fewer than two kept experiments of a kind per variant" if not have else
                        "the chirp experiments identify the resonance as consistently here"))
     if confidence:
         c = confidence
         n_lo, n_hi = c["n_99_ci95"]
-        holds: Any = c["n_99"] <= 60 and n_hi <= 60
+        holds: Any = n_lo <= 60 <= n_hi
         reason = ""
-        if c["n_99"] > 60:
-            reason = f"{c['n_99']} experiments needed here, more than the source's 60"
-        elif n_hi > 60:
-            reason = (f"not resolved with {c['n_experiments']} experiments: the 95 % interval of the count reaches "
-                      f"{n_hi}")
+        if n_hi < 60:
+            reason = (f"fewer suffice here ({n_lo}–{n_hi}): {c['k_within_1pc']} of {c['n_experiments']} candidates "
+                      "lie within 1 % of the pool's best, and a small pool's best is not the best of infinitely "
+                      "many experiments")
+        elif n_lo > 60:
+            reason = f"more are needed here ({n_lo}–{n_hi})"
         out.append(finding("about 60 experiments give 99 % confidence of a damper within 1 % of the best",
                            f"{SRC}, §3 Results", "experiments for 99 % confidence, n = ⌈ln 0.01 / ln(1 − p)⌉, p the "
                            "fraction of experiments whose damper is within 1 % of the pool's best DEL",
                            f"{c['n_99']} (95 % interval {n_lo}–{n_hi}; p = {c['p_within_1pc']:.3f}, "
                            f"{c['k_within_1pc']}/{c['n_experiments']} experiments, variant {c['variant']})",
-                           "n ≤ 60, also at the interval's upper end", holds, reason))
+                           "the 95 % interval of n contains 60", holds, reason))
     else:
         out.append(finding("about 60 experiments give 99 % confidence of a damper within 1 % of the best",
                            f"{SRC}, §3 Results", "experiments for 99 % confidence", "not computed",
-                           "n ≤ 60", NOT_ATTEMPTED, "the confidence statistic was switched off (confidence_variant)"))
+                           "the 95 % interval of n contains 60", NOT_ATTEMPTED,
+                           "the confidence statistic was switched off (confidence_variant)"))
     return out

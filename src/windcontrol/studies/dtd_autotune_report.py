@@ -286,6 +286,16 @@ def _write_report(result: StudyResult, out: Path, weights: np.ndarray) -> Path:
     keys = ["variant", "no damper [kNm]", "manually tuned [kNm]", "automatically tuned [kNm]", "manual baseline",
             "reference", "load reduction [%]", "auto < reference on seeds", "paired t"]
     rep.table([{k: r[k] for k in keys} for r in result.rows], "Lifetime-weighted DEL", csv_name="table2.csv")
+    same = [r for r in result.rows if "real" not in r["variant"]]
+    rep.text("Where the model equals the real turbine the manual damper is itself DEL-checked on that turbine (the "
+             "practitioner's procedure on an exact model), so the automatic one can beat it only through effects "
+             "the model leaves out of the manual design. The source credits its nominal gain to the 3P content the "
+             "experiments excite; this study's plant has one disturbance, the hub-height wind (no rotational "
+             "sampling, shear or tower shadow), hence no 3P, and its noise-free identifications give near-identical "
+             "candidates (stage-4 margins " + ", ".join(f"{r['stage-4 margin [%]']:.3g} %" for r in same)
+             + "), so stage 4 has little to choose from. Nominal-model rows: " + "; ".join(
+                 f"{r['variant']}: auto vs manual {-r['load reduction [%]']:+.2f} % (paired t "
+                 f"{r['paired t']:.3g})" for r in same) + ".")
     rep.table([{k: v for k, v in r.items() if k not in keys[1:]} for r in result.rows], "Damper details",
               csv_name="dampers.csv")
     rep.figure(P.fig_table(result), "del_table", "Lifetime-weighted DEL per variant")

@@ -284,19 +284,23 @@ class HeierCp:
                 raise ConfigError(f"{self.source}: field '{nm}': expected a positive number, found {v}")
         # the fit's cp over λ in [0.5, 30] and β in [0, 30] deg (its maximum lies at small pitch) stays under Betz
         lam, beta = np.meshgrid(np.linspace(0.5, 30.0, 600), np.deg2rad(np.arange(0.0, 31.0)), indexing="ij")
-        check_betz(np.asarray(self.cp(lam, beta)), lam[:, 0], beta[0], self.source)
+        check_betz(self._cp(np, lam, beta), lam[:, 0], beta[0], self.source)  # numpy: no JAX compile here
 
     @property
     def has_pitch(self) -> bool:
         return True
 
-    def cp(self, tsr: Array, pitch: Array) -> Array:
+    def _cp(self, xp, tsr: Array, pitch: Array) -> Array:
+        """The fit with the array module ``xp`` (``jax.numpy`` in the model, ``numpy`` for checks)."""
         c1, c2, c3, c4, c5, c6, c7 = self.c
-        lam = jnp.maximum(tsr * self.tsr_scale, 1e-3)
-        b = jnp.rad2deg(pitch)
+        lam = xp.maximum(tsr * self.tsr_scale, 1e-3)
+        b = xp.rad2deg(pitch)
         inv_li = 1.0 / (lam + 0.08 * b) - 0.035 / (b**3 + 1.0)
-        val = c1 * (c2 * inv_li - c3 * b - c4 * jnp.abs(b) ** self.x - c5) * jnp.exp(-c6 * inv_li) + c7 * lam
-        return self.cp_scale * jnp.maximum(val, 0.0)
+        val = c1 * (c2 * inv_li - c3 * b - c4 * xp.abs(b) ** self.x - c5) * xp.exp(-c6 * inv_li) + c7 * lam
+        return self.cp_scale * xp.maximum(val, 0.0)
+
+    def cp(self, tsr: Array, pitch: Array) -> Array:
+        return self._cp(jnp, tsr, pitch)
 
     def ct(self, tsr: Array, pitch: Array) -> Array:
         c = jnp.clip(self.cp(tsr, pitch), 0.0, 16.0 / 27.0 - 1e-9)

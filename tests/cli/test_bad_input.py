@@ -84,8 +84,8 @@ def test_cp_table_above_betz(nrel_copy, capsys) -> None:
             ln = " ".join(f"{10 * float(v):.6f}" for v in s.split())
         lines.append(ln)
     (folder / "cp10.txt").write_text("\n".join(lines) + "\n")
-    code, _, err = run_main(["turbine", _variant(folder, text, 'file = "Cp_Ct_Cq.NREL5MW.txt"', 'file = "cp10.txt"'), "--json"],
-                            capsys)
+    bad = _variant(folder, text, 'file = "Cp_Ct_Cq.NREL5MW.txt"', 'file = "cp10.txt"')
+    code, _, err = run_main(["turbine", bad, "--json"], capsys)
     assert_one_line(code, err, "cp10.txt", "field 'cp'", "Betz limit 16/27 = 0.5926", "found 4.")
 
 

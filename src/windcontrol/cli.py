@@ -51,14 +51,39 @@ def turbines_cmd(as_json: Annotated[bool, typer.Option("--json", help="Print a J
 
 @app.command("turbine")
 def turbine_cmd(
-    name_or_path: Annotated[str, typer.Argument(help="Shipped turbine name or path to a TOML file.")],
+    name_or_path: Annotated[str, typer.Argument(help="Shipped turbine name, a TOML file, an OpenFAST .fst deck, or "
+                                                     "'import' (then the deck as the next argument).")],
+    deck: Annotated[Path | None, typer.Argument(help="With 'import': the OpenFAST .fst deck.")] = None,
     variant: Annotated[str | None, typer.Option(help="Variant in the file (e.g. 'a-priori').")] = None,
+    cp: Annotated[Path | None, typer.Option("--cp", help="ROSCO Cp_Ct_Cq file (default: DISCON.IN's "
+                                                        "PerfFileName).")] = None,
+    discon: Annotated[Path | None, typer.Option("--discon", help="ROSCO DISCON.IN (default: ServoDyn's "
+                                                                "DLL_InFile).")] = None,
+    out: Annotated[Path | None, typer.Option(help="With 'import': the NAME.toml to write.")] = None,
+    allow_floating: Annotated[bool, typer.Option("--allow-floating", help="Import a floating deck's rotor, drive "
+                                                 "train and fixed-base tower (noted in 'assumed').")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
 ) -> None:
-    """Show one turbine: geometry, cp maximum, region-2 gain and drive-train modes (γ = 0, converter)."""
+    """Show one turbine: geometry, cp maximum, region-2 gain and drive-train modes (γ = 0, converter).
+
+    `windcontrol turbine import PATH.fst --out NAME.toml` writes a turbine file from an OpenFAST deck (units and
+    provenance comments); `windcontrol turbine PATH.fst --json` shows a deck directly.
+    """
+    from windcontrol import openfast_cli
     from windcontrol.models.turbine import load_turbine
 
-    s = load_turbine(name_or_path, variant=variant).summary()
+    if name_or_path == "import":
+        if deck is None:
+            from windcontrol.errors import ConfigError
+
+            raise ConfigError("turbine import: expected the OpenFAST .fst deck after 'import', found none")
+        written = openfast_cli.import_turbine(deck, out, cp=cp, discon=discon, allow_floating=allow_floating)
+        console.print(f"Turbine file: [bold]{written}[/bold]")
+        return
+    if openfast_cli.is_deck(name_or_path):
+        s = openfast_cli.deck_summary(name_or_path, cp=cp, discon=discon, allow_floating=allow_floating)
+    else:
+        s = load_turbine(name_or_path, variant=variant).summary()
     if as_json:
         _print_json(s)
         return
@@ -182,12 +207,20 @@ def identify_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
     report: Annotated[Path | None, typer.Option(help="Also write an HTML report (model, modes, validation, "
                                                      "frequency response over the Welch estimate).")] = None,
+    from_openfast: Annotated[bool, typer.Option("--from-openfast", help="DATA is an OpenFAST .out/.outb; --input/"
+                                                "--output are its channels (GenTq, GenSpeed) or glossary names, "
+                                                "in SI.")] = False,
 ) -> None:
     """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures."""
     from windcontrol.ident.cli_support import identify_from_file
 
-    res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop,
-                             report=report)
+    if from_openfast:
+        from windcontrol.openfast_cli import identify_from_openfast
+
+        res = identify_from_openfast(data, input, output, model=model, closed_loop=closed_loop, report=report)
+    else:
+        res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop,
+                                 report=report)
     if as_json:
         _print_json(res)
         return
@@ -223,7 +256,8 @@ def simulate_cmd(
     variant: Annotated[str | None, typer.Option(help="Variant in the turbine file.")] = None,
     wind: Annotated[str, typer.Option(help="Wind model: steady, step, ramp, ntm (IEC Kaimal turbulence), novak "
                                            "(first-order turbulence), eog, edc, ecd, ews, or file:PATH "
-                                           "(CSV/Parquet with time \\[s] and wind \\[m/s] columns).")] = "ntm",
+                                           "(CSV/Parquet with time \\[s] and wind \\[m/s] columns; a TurbSim .bts: "
+                                           "its rotor-effective wind; an InflowWind .wnd/.hh).")] = "ntm",
     mean: Annotated[float, typer.Option(help="Mean hub-height wind speed \\[m/s].")] = 12.0,
     turbulence_class: Annotated[str, typer.Option("--class", help="IEC turbulence category A+, A, B or C "
                                                                   "(NTM intensity; also sizes the EOG).")] = "B",
@@ -276,8 +310,12 @@ def simulate_cmd(
     ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
     sensor = pulse_tachometer(tach_pulses, dt_ctrl, noise_std=speed_noise) if tach_pulses else Sensor(speed_noise)
     seed_list = [seed + i for i in range(seeds)]
-    winds = [wind_from_spec(wind, mean, duration, dt, s, turbulence_class, turbine_class=turbine_class,
-                            rotor_diameter=2.0 * t.radius, hub_height=t.hub_height, t_event=t_event, delta=delta)
+    from windcontrol.io.openfast import wind_from_openfast_file
+
+    of_wind = wind_from_openfast_file(wind, duration, t.radius, t.hub_height, dt=dt)  # .bts/.wnd/.hh, else None
+    winds = [of_wind or wind_from_spec(wind, mean, duration, dt, s, turbulence_class, turbine_class=turbine_class,
+                                       rotor_diameter=2.0 * t.radius, hub_height=t.hub_height, t_event=t_event,
+                                       delta=delta)
              for s in seed_list]
     meta = {"wind": wind, "wind_mean_setting": mean, "turbulence_class": turbulence_class,
             "turbine_class": turbine_class, "wind_seeds": seed_list, "turbine_file": str(t.source)}
@@ -641,7 +679,8 @@ def tune_cmd(
 
     JSON (SI): cp_max, tsr_opt, k_opt_lss, k_opt_hss \\[N m s²/rad²], rated_torque_lss/hss \\[N m], wind_rated \\[m/s],
     operating (wind, omega_r, pitch, torque_gen, power, region), pitch_schedule of {wind \\[m/s], pitch \\[rad],
-    kp \\[s], ki \\[-]}.
+    kp \\[s], ki \\[-]}, aero_sensitivities of {wind, region, dQ_dpitch \\[N m/rad], dQ_dwind \\[N m s/m],
+    dQ_domega \\[N m s/rad]} (aerodynamic torque, low-speed side, at each trim).
     """
     from windcontrol.control.pitch import pole_placement_pi
     from windcontrol.linear.operating import operating_schedule
@@ -653,7 +692,10 @@ def tune_cmd(
     obj = {"turbine": t.name, "cp_max": s.cp_max, "tsr_opt": s.tsr_opt, "k_opt_lss": s.k_opt, "k_opt_hss": s.k_opt_hss,
            "gearbox_ratio": s.gearbox_ratio, "rated_torque_lss": s.rated_torque, "rated_torque_hss": s.rated_torque_hss,
            "wind_rated": s.wind_rated, "omega_n": omega_n, "zeta": zeta, "operating": s.to_records(),
-           "pitch_schedule": [{k: r[k] for k in ("wind", "pitch", "kp", "ki")} for r in g.to_records()]}
+           "pitch_schedule": [{k: r[k] for k in ("wind", "pitch", "kp", "ki")} for r in g.to_records()],
+           "aero_sensitivities": [{"wind": float(s.wind[i]), "region": s.region[i],
+                                   "dQ_dpitch": float(s.dqa_dpitch[i]), "dQ_dwind": float(s.dqa_dwind[i]),
+                                   "dQ_domega": float(s.dqa_domega[i])} for i in range(len(s))]}
     if as_json:
         _print_json(obj)
         return
@@ -690,10 +732,42 @@ def loads_cmd(
     gains: Annotated[Path | None, typer.Option(help="JSON gain table for pid-opt (list of {wind, kp, ki, kd}); "
                                                     "default: a quick optimisation at 14, 18, 22 m/s.")] = None,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of DELs and power per wind.")] = None,
+    openfast_outputs: Annotated[Path | None, typer.Option("--openfast-outputs", help="Folder of OpenFAST .out/.outb "
+                                                          "runs: their statistics, DELs and AEP (no simulation).")]
+    = None,
+    channels: Annotated[str, typer.Option("--channels", help="With --openfast-outputs: comma list of channels "
+                                                             "(glossary or OpenFAST names).")]
+    = "tower_base_my,blade_root_my,torque_shaft",
+    m: Annotated[str, typer.Option("--m", help="With --openfast-outputs: comma list of S-N slopes \\[-].")] = "4,10",
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
 ) -> None:
-    """Load sweep: DELs (m = 3, 4, 10, per 600 s) and extremes per wind, lifetime DELs and AEP."""
+    """Load sweep: DELs (m = 3, 4, 10, per 600 s) and extremes per wind, lifetime DELs and AEP.
+
+    With --openfast-outputs DIR: the same DEL definition (rainflow, N_eq = 1 Hz x duration) over OpenFAST runs.
+    """
     from windcontrol.errors import ConfigError
+
+    if openfast_outputs is not None:
+        from windcontrol.analysis.openfast_loads import openfast_loads
+
+        try:
+            slopes = [float(x) for x in m.split(",") if x.strip()]
+        except ValueError:
+            raise ConfigError(f"--m: expected a comma list of S-N slopes, found {m!r}") from None
+        res_of = openfast_loads(openfast_outputs, [c.strip() for c in channels.split(",") if c.strip()], slopes,
+                                v_mean=v_mean, k=k)
+        if as_json:
+            _print_json(res_of)
+            return
+        table = Table(title=f"{openfast_outputs} · DEL per run (N_eq = 1 Hz x duration)")
+        keys = list(res_of["runs"][0]["DEL"])
+        for col in ("run", "wind [m/s]", *keys):
+            table.add_column(col, justify="right")
+        for r in res_of["runs"]:
+            table.add_row(r["file"], f"{r['wind_mean']:.2f}", *(f"{r['DEL'][key]:.4g}" for key in keys))
+        console.print(table)
+        console.print(f"AEP over the runs' winds: {res_of['aep_J'] / 3.6e9:.1f} MWh")
+        return
     from windcontrol.models.turbine import load_turbine
     from windcontrol.studies.loads import LoadSweepSettings, load_sweep
 

@@ -40,7 +40,8 @@ def openfast_loads(folder: str | Path, channels: Sequence[str] = DEFAULT_CHANNEL
 
     Parameters
     ----------
-    channels : windcontrol glossary names or OpenFAST channel names (SI units after reading)
+    channels : windcontrol glossary names or OpenFAST channel names (SI units after reading; an OpenFAST name with
+        a glossary entry is reported under the glossary name)
     slopes : inverse S-N slopes m [-];  v_mean : annual mean wind [m/s];  k : Weibull shape [-]
 
     Returns
@@ -55,6 +56,8 @@ def openfast_loads(folder: str | Path, channels: Sequence[str] = DEFAULT_CHANNEL
     runs, units = [], {}
     for f in _runs(Path(folder)):
         res = read_openfast_output(f)
+        back = {v: k for k, v in res.metadata["openfast_names"].items()}
+        channels = [c if c in res.signals else back.get(c, c) for c in channels]  # OpenFAST names -> glossary
         missing = [c for c in channels if c not in res.signals]
         if missing:
             raise DataError(f"{f}: --channels {missing}: expected channels of the file, found none (it has e.g. "

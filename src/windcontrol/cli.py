@@ -114,7 +114,7 @@ def _run_novak(out: Path, quick: bool, seed: int) -> None:
     console.print(f"Report: [bold]{result.report_path}[/bold]")
 
 
-STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive", "rosco")
+STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive", "full-range", "rosco")
 
 
 @app.command("study")
@@ -165,6 +165,12 @@ def study_cmd(
             settings = (predictive_study.PredictiveSettings.quick(seed) if quick
                         else predictive_study.PredictiveSettings(seed=seed))
             result = predictive_study.run(settings, out, progress=on_stage)
+        elif name == "full-range":
+            from windcontrol.studies import full_range
+
+            settings = (full_range.FullRangeSettings.quick(seed) if quick
+                        else full_range.FullRangeSettings(seed=seed))
+            result = full_range.run(settings, out, progress=on_stage)
         else:
             from windcontrol.studies import crane
 
@@ -191,6 +197,7 @@ def identify_cmd(
     """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures."""
     from windcontrol.ident.cli_support import identify_from_file
 
+    _output_files(("--report", report))
     res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop,
                              report=report)
     if as_json:
@@ -206,6 +213,29 @@ def identify_cmd(
     console.print(f"fit (simulation) {res['fit_percent']:.1f} %, one-step {res['fit_percent_1step']:.1f} %, "
                   f"AIC {res['aic']:.4g}; residuals white: {res['residuals_white']}, independent of the input: "
                   f"{res['residuals_independent_of_input']}")
+
+
+MEAN_WIND_MAX = 70.0
+"""Largest mean wind [m/s] a run accepts: 1.4 V_ref of IEC class I (V_ref = 50 m/s), the 50-year extreme 3-s gust
+V_e50 of IEC 61400-1; no mean wind reaches it. Between cut-out and this bound the supervisor shuts the turbine down."""
+
+
+def check_mean_wind(mean: float, field_name: str) -> None:
+    """Refuse a mean wind outside [0, 70] m/s (see ``MEAN_WIND_MAX``), or not finite."""
+    from windcontrol.errors import ConfigError
+
+    if not (np.isfinite(mean) and 0.0 <= mean <= MEAN_WIND_MAX):
+        raise ConfigError(f"{field_name}: expected a mean wind speed within 0-{MEAN_WIND_MAX:g} m/s (the IEC class I "
+                          f"50-year extreme gust), found {mean:g} m/s")
+
+
+def _output_files(*options: tuple[str, Path | None]) -> None:
+    """Check each (option, path) given names a writable file (folders created), before anything runs."""
+    from windcontrol.report import writable_file
+
+    for name, path in options:
+        if path is not None:
+            writable_file(path, name)
 
 
 _SUMMARY_ROWS = (  # (key, label, scale, unit)
@@ -264,6 +294,10 @@ def simulate_cmd(
     = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object of summary statistics in SI "
                                                          "units instead of the table.")] = False,
+    supervisor: Annotated[bool, typer.Option(help="Run the baseline under the supervisor: normal shutdown above "
+                                                  "cut-out and below cut-in (with hysteresis for the restart), "
+                                                  "emergency shutdown on overspeed, acceleration, vibration.")]
+    = True,
 ) -> None:
     """Closed-loop simulation of a turbine (full 8-state plant) with the baseline controller or a DISCON library.
 
@@ -282,10 +316,16 @@ def simulate_cmd(
         raise ConfigError(f"--seed: expected a non-negative integer, found {seed}")
     if tach_pulses < 0:
         raise ConfigError(f"--tach-pulses: expected a non-negative number of pulses, found {tach_pulses}")
+    check_mean_wind(mean, "--mean")
+    _output_files(("--out", out), ("--plot", plot))  # before the run, not after it
     t = load_turbine(turbine, variant=variant)
     plant = t.plant("full")
     if controller == "baseline":
         ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
+        if supervisor:
+            from windcontrol.control.supervisor import SupervisorSettings, supervised
+
+            ctrl = supervised(ctrl, SupervisorSettings.for_turbine(t))
     else:
         from windcontrol.control.discon import discon_from_spec
 
@@ -320,6 +360,10 @@ def simulate_cmd(
                                  chunk_size=min(seeds, 16), progress=lambda done, total: prog.update(task,
                                                                                                     completed=done),
                                  **kw)
+    if supervisor:
+        from windcontrol.control.supervisor import annotate_supervisor
+
+        res = annotate_supervisor(ctrl, res, approximate=True)
     if out is not None:
         res.to_parquet(out)
     if plot is not None:
@@ -329,6 +373,8 @@ def simulate_cmd(
     summ = res.summary()
     if as_json:
         obj = {**summ, "turbine": t.name, "wind": wind, "seeds": seed_list, "out": str(out) if out else None}
+        if supervisor:
+            obj["supervisor"] = res.metadata["supervisor"]
         if seeds > 1:
             obj["per_seed"] = [res.scenario(i).summary() for i in range(seeds)]
         _print_json(obj)
@@ -341,8 +387,21 @@ def simulate_cmd(
     for key, label, k, unit in _SUMMARY_ROWS:
         table.add_row(label, f"{summ[key] * k:.4g}", unit)
     console.print(table)
+    if supervisor:
+        _print_supervisor(res.metadata["supervisor"])
     if out is not None:
         console.print(f"Signals: [bold]{out}[/bold]")
+
+
+def _print_supervisor(meta: dict) -> None:
+    """One line per supervisor transition (of the first scenario of a batch) and the final mode."""
+    trans = meta["transitions"]
+    first = trans[0] if trans and isinstance(trans[0], list) else trans
+    final = meta["final_mode"] if isinstance(meta["final_mode"], str) else meta["final_mode"][0]
+    for x in first:
+        console.print(f"supervisor: {x['from']} → {x['to']} at {x['time']:.1f} s ({x['cause']})", markup=False)
+    console.print(f"supervisor: final mode {final}"
+                  + ("" if meta["exact"] else " (replayed at the log interval)"), markup=False)
 
 
 
@@ -418,8 +477,10 @@ def campaign_run_cmd(
     )
 
     from windcontrol.campaign import load_campaign, run_plan
+    from windcontrol.report import writable_folder
 
     camp, text = load_campaign(file)  # validated before any cluster starts
+    writable_folder(out, "--out")  # so is the result folder (created), before any worker starts
     executor, close = _campaign_executor(out, scheduler, local_cluster, workers)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -453,31 +514,46 @@ def campaign_status_cmd(
     folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Cases and batches by status, sessions, failures, and a read-back check of every result file."""
+    """Cases and batches by status, sessions, failures, and an integrity check of the store: the catalogue against
+    the campaign, every result file against its SHA-256 and cases. Exit status 1 when it lists problems."""
     from windcontrol.campaign import CampaignStore
 
     store = CampaignStore.open(folder)
-    counts = store.counts()
-    batches = store.batches()
-    failed = [{"batch_id": b.batch_id, "error": b.error} for b in batches if b.status == "failed"]
+    st = store.status()
+    counts = st["cases"]
+    failed = [{"batch_id": b.batch_id, "error": b.error} for b in store.batches() if b.status == "failed"]
     problems = store.verify()
-    obj = {"campaign": store.campaign.name, "cases": counts,
-           "batches": {s: sum(b.status == s for b in batches) for s in ("pending", "running", "done", "failed")},
-           "sessions": store.sessions(), "failed": failed, "problems": problems}
+    obj = {"campaign": store.campaign.name, "cases": counts, "batches": st["batches"],
+           "stale_running": st["stale_running"], "sessions": store.sessions(), "failed": failed,
+           "problems": problems}
     if as_json:
         _print_json(obj)
-        return
+    else:
+        _print_status(store, folder, obj)
+    if problems:
+        raise typer.Exit(1)
+
+
+def _print_status(store, folder: Path, obj: dict) -> None:
+    counts = obj["cases"]
     table = Table(title=f"campaign {store.campaign.name} · {folder}")
     for col in ("status", "cases", "batches"):
         table.add_column(col, justify="right")
     for s in ("done", "pending", "running", "failed"):
         table.add_row(s, str(counts[s]), str(obj["batches"][s]))
-    table.add_row("total", str(counts["total"]), str(len(batches)))
+    table.add_row("total", str(counts["total"]), str(sum(obj["batches"].values())))
     console.print(table)
-    console.print(f"{len(obj['sessions'])} session(s): " + "; ".join(s["executor"] for s in obj["sessions"]))
-    for f in failed:
-        console.print(f"batch {f['batch_id']} failed: {f['error']}", markup=False, highlight=False)
-    console.print("files: all read back" if not problems else "files: " + "; ".join(problems), markup=False)
+    plain = dict(markup=False, highlight=False, emoji=False, soft_wrap=True)
+    console.print(f"{len(obj['sessions'])} session(s): " + "; ".join(s["executor"] for s in obj["sessions"]), **plain)
+    if obj["stale_running"]:
+        console.print(f"{obj['stale_running']} batch(es) left running by a runner that is gone: counted pending "
+                      "(run the campaign again to resume)", **plain)
+    for f in obj["failed"]:
+        console.print(f"batch {f['batch_id']} failed: {f['error']}", **plain)
+    if not obj["problems"]:
+        console.print("files: all read back, checksums and catalogue verified", **plain)
+    for p in obj["problems"]:
+        console.print(f"problem: {p}", **plain)
 
 
 @campaign_app.command("report")
@@ -513,6 +589,10 @@ def rig_cmd(
     load: Annotated[float, typer.Option(help="Initial load per phase \\[ohm], one of the load bank.")] = 2.0,
     turbine: Annotated[str, typer.Option(help="Turbine whose rig inertia and generator are simulated.")]
     = "small300w",
+    watch_fd: Annotated[int | None, typer.Option(hidden=True, help="Pipe from the parent: stop at its end.")]
+    = None,
+    parent_pid: Annotated[int | None, typer.Option(hidden=True, help="Stop when this parent process dies.")]
+    = None,
 ) -> None:
     """The virtual rig: DC motor + Mentor II drive + 300 W PMSG + load bank + two SCPI meters on ptys."""
     from windcontrol.emulator.rig import RigParams, serve_virtual_rig, with_load
@@ -528,7 +608,7 @@ def rig_cmd(
             console.print(f"{role}: {names[role]}")
         sys.stdout.flush()
 
-    serve_virtual_rig(params, port_file, seed=seed, on_ready=ready)
+    serve_virtual_rig(params, port_file, seed=seed, on_ready=ready, watch_fd=watch_fd, parent_pid=parent_pid)
 
 
 @app.command("emulate")
@@ -561,11 +641,15 @@ def emulate_cmd(
 
     if not 1.0 <= rate <= 1000.0:
         raise ConfigError(f"--rate: expected 1–1000 Hz, found {rate:g}")
+    if not (wind >= 0.0 and wind < float("inf")):  # the upper bound (cut-out) once the turbine is read
+        raise ConfigError(f"--wind: expected a wind speed ≥ 0 m/s, found {wind:g}")
     cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation,
                          io_timeout=io_timeout, kp=kp, ki=ki)
 
     def ready(info: dict) -> None:
-        console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}")
+        rig_info = f"  rig pid {info['rig_pid']} control {info['ports']['control']}" if info.get("rig_pid") else ""
+        console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}"
+                      + rig_info, markup=False, highlight=False, soft_wrap=True)
         sys.stdout.flush()
 
     run_emulate(turbine, rig, http, config=cfg, log_path=log, token=token, seed=seed, on_ready=ready,
@@ -584,6 +668,20 @@ def estop_cmd(
     sample = send_estop(http, token, timeout)
     console.print(f"e-stop latched: {sample.get('trip_message') or sample.get('trip_cause')}", markup=False,
                   highlight=False)
+
+
+@app.command("reset")
+def reset_cmd(
+    http: Annotated[str, typer.Option(help="Dashboard HOST:PORT of the running emulator.")] = "127.0.0.1:8050",
+    token: Annotated[str | None, typer.Option(help="The dashboard's token, if it has one.")] = None,
+    timeout: Annotated[float, typer.Option(help="Deadline for the loop to report the trip cleared \\[s].")] = 5.0,
+) -> None:
+    """Clear a latched trip of a running `windcontrol emulate` through its dashboard (refused while the cause
+    persists; the loop then stays tripped and the reason is printed)."""
+    from windcontrol.emulator.session import send_reset
+
+    sample = send_reset(http, token, timeout)
+    console.print(f"trip cleared: wind {sample.get('wind')} m/s", markup=False, highlight=False)
 
 
 @app.command("tune-compensation")
@@ -733,6 +831,7 @@ def loads_cmd(
     from windcontrol.models.turbine import load_turbine
     from windcontrol.studies.loads import LoadSweepSettings, load_sweep
 
+    _output_files(("--plot", plot))
     t = load_turbine(turbine)
     wl = _parse_winds(winds)
     settings = LoadSweepSettings(winds=tuple(wl), seeds=seeds, duration=duration, lead_in=lead_in, v_mean=v_mean, k=k)
@@ -793,12 +892,22 @@ def loads_cmd(
                   f"{res.lifetime['DEL_blade_root_m10'] / 1e3:.0f} kN m; batch {res.seconds:.1f} s")
 
 
-def main() -> None:
-    """Console-script entry point: library errors become one line on stderr and exit status 2."""
+def error_line(exc: BaseException) -> str:
+    """The one stderr line of an error: ``error: <message>`` with line breaks folded, printed verbatim (no rich
+    markup, emoji codes or highlighting: ``4:cat:2`` stays ``4:cat:2``)."""
+    return "error: " + " ".join(str(exc).split("\n")).strip() + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: library errors become one line on stderr and exit status 2.
+
+    ``argv`` (default ``sys.argv[1:]``) lets tests run the real entry point in-process.
+    """
     try:
-        app(standalone_mode=True)
+        app(args=argv, prog_name="windcontrol", standalone_mode=True)
     except WindControlError as exc:
-        err_console.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        sys.stderr.write(error_line(exc))
+        sys.stderr.flush()
         sys.exit(2)
 
 

@@ -44,6 +44,11 @@ log = logging.getLogger(__name__)
 #: selectable star-equivalent load resistances per phase [Ω]
 LOAD_BANK: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0)
 _DRIVE_DEFAULTS = {"07.14": 1.0, "08.20": 1.0, "04.12": 0.0, "04.13": 1.0, "04.08": 0.0, "10.38": 0.0}
+#: after its parent died, the virtual rig answers until its drive has been silent this long [s] (the loop, whose
+#: parent died too, polls every period and writes torque reference 0 before it ends) …
+DRIVE_SILENT = 0.1
+#: … or at most this long [s]
+PARENT_GRACE = 2.0
 _FAULTS = {"drive": ("none", "silent", "corrupt", "nak", "slow"),
            "current": ("none", "silent", "corrupt", "slow", "overrange"),
            "voltage": ("none", "silent", "corrupt", "slow", "overrange")}
@@ -168,6 +173,7 @@ class _Port:
     def __init__(self, role: str) -> None:
         self.role = role
         self.master, self._slave = os.openpty()
+        os.fchmod(self._slave, 0o600)  # the owner only (openpty leaves 0620: group tty may write into it)
         tty.setraw(self._slave)
         self.path = os.ttyname(self._slave)
         os.set_blocking(self.master, False)
@@ -209,6 +215,15 @@ class VirtualRig:
         self.history: deque[tuple[float, ...]] = deque(maxlen=12000)
         self._next_hist = 0.0
         self.stop_event = threading.Event()
+        self._stop_at: float | None = None
+        self._last_drive = 0.0  # monotonic time of the last drive request [s]
+
+    def stop_after(self, grace: float) -> None:
+        """Keep answering until the drive has been silent for :data:`DRIVE_SILENT` s (its loop is gone) or for
+        ``grace`` [s] at most, then stop serving."""
+        at = time.monotonic() + grace
+        self._stop_at = at if self._stop_at is None else min(self._stop_at, at)
+        self._last_drive = time.monotonic()
 
     @property
     def port_names(self) -> dict[str, str]:
@@ -424,12 +439,17 @@ class VirtualRig:
                 keep.append((now, fd, data[n:]))
         self._pending = keep
 
-    def serve(self, duration: float | None = None) -> None:
-        """Answer requests until :attr:`stop_event` is set (or ``duration`` [s] has passed)."""
+    def serve(self, duration: float | None = None, watch_fd: int | None = None,
+              grace: float = PARENT_GRACE) -> None:
+        """Answer requests until :attr:`stop_event` is set (or ``duration`` [s] has passed).
+
+        ``watch_fd`` : read end of a pipe whose write end only the parent holds; its end of file (the parent
+        died) stops the rig once its drive falls silent, after ``grace`` [s] at most (:meth:`stop_after`).
+        """
         end = None if duration is None else time.monotonic() + duration
-        fds = list(self._by_fd)
+        fds = list(self._by_fd) + ([watch_fd] if watch_fd is not None else [])
         ph = self.physics
-        while not self.stop_event.is_set() and (end is None or time.monotonic() < end):
+        while not self.stop_event.is_set() and (end is None or time.monotonic() < end) and not self._orphan_done():
             wait = 0.002
             if self._pending:
                 wait = max(0.0, min(wait, min(p[0] for p in self._pending) - time.monotonic()))
@@ -437,12 +457,28 @@ class VirtualRig:
             now = time.monotonic()
             ph.advance(now)
             for fd in ready:
-                self._handle(self._by_fd[fd], now)
+                if fd == watch_fd:
+                    if not os.read(fd, 64):  # end of file: the parent is gone
+                        log.warning("virtual rig: the parent process died; stopping in %g s", grace)
+                        fds.remove(fd)
+                        self.stop_after(grace)
+                    continue
+                port = self._by_fd[fd]
+                if port.role == "drive":
+                    self._last_drive = now
+                self._handle(port, now)
             self._flush(now)
             if now >= self._next_hist:
                 self._next_hist = now + 0.005
                 self.history.append((now, ph.omega, ph.torque_motor, ph.torque_gen(), ph.torque_friction,
                                      ph.temperature))
+
+    def _orphan_done(self) -> bool:
+        """After :meth:`stop_after`: the grace is over, or the drive has been silent for DRIVE_SILENT s."""
+        if self._stop_at is None:
+            return False
+        now = time.monotonic()
+        return now >= self._stop_at or now - self._last_drive > DRIVE_SILENT
 
     def close(self) -> None:
         """Close every pseudo-terminal."""
@@ -451,7 +487,7 @@ class VirtualRig:
 
 
 def serve_virtual_rig(params: RigParams, port_file: Path | None = None, *, seed: int = 0,
-                      on_ready=None) -> None:
+                      on_ready=None, watch_fd: int | None = None, parent_pid: int | None = None) -> None:
     """Run a :class:`VirtualRig` in this process until SIGTERM/SIGINT or a QUIT on the control port.
 
     Parameters
@@ -464,13 +500,25 @@ def serve_virtual_rig(params: RigParams, port_file: Path | None = None, *, seed:
         Seed of the rig's noise and faults.
     on_ready : callable, optional
         Called with the port-name dict once the ports are open (the CLI prints them).
+    watch_fd, parent_pid : optional
+        The parent's watch: the read end of a pipe only the parent writes to, and the parent's pid (the kernel
+        then sends SIGTERM when the parent dies). Either signal stops the rig once its drive has been silent
+        for :data:`DRIVE_SILENT` s (:data:`PARENT_GRACE` s at most), so the loop's last zero-torque write still
+        lands; an ordinary SIGTERM stops it at once.
     """
+    from windcontrol.emulator.supervision import set_parent_death_signal
+
     rig = VirtualRig(params, seed=seed)
 
     def _stop(signum: int, frame: object) -> None:
-        rig.stop_event.set()
+        if parent_pid is not None and os.getppid() != parent_pid:
+            rig.stop_after(PARENT_GRACE)
+        else:
+            rig.stop_event.set()
 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    if parent_pid is not None:
+        set_parent_death_signal(signal.SIGTERM, expected_parent=parent_pid)
     try:
         names = dict(rig.port_names, pid=os.getpid(), framing="8N1")
         if port_file is not None:
@@ -479,11 +527,14 @@ def serve_virtual_rig(params: RigParams, port_file: Path | None = None, *, seed:
             os.replace(tmp, port_file)
         if on_ready is not None:
             on_ready(names)
-        rig.serve()
+        rig.serve(watch_fd=watch_fd)
     finally:
         rig.close()
         for s, h in old.items():
             signal.signal(s, h)
+    if parent_pid is not None and os.getppid() != parent_pid:  # orphaned: leave without the slow teardown
+        logging.shutdown()
+        os._exit(0)
 
 
 class RigControl:

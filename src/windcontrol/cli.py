@@ -781,7 +781,7 @@ def tune_cmd(
            "pitch_schedule": [{k: r[k] for k in ("wind", "pitch", "kp", "ki")} for r in g.to_records()]}
     if discon_out is not None:
         from windcontrol.control.baseline import BaselineSettings, baseline_controller
-        from windcontrol.control.discon_in import write_discon_in
+        from windcontrol.io.discon_out import write_discon_in
 
         ex = write_discon_in(t, baseline_controller(t, dt=0.01, settings=BaselineSettings(omega_n=omega_n, zeta=zeta)),
                              discon_out)

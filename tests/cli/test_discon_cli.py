@@ -9,8 +9,8 @@ from typer.testing import CliRunner
 
 from windcontrol.cli import app
 from windcontrol.control.discon import DisconController, rosco_discon_in, rosco_library
-from windcontrol.control.discon_in import read_discon_in
 from windcontrol.errors import ConfigError
+from windcontrol.io.discon_in import read_discon_in
 from windcontrol.models.aero import read_rosco_cp
 from windcontrol.models.turbine import load_turbine
 from windcontrol.models.wind import kaimal, steady
@@ -31,12 +31,12 @@ def test_tune_discon_out_is_read_and_run_by_rosco(tmp_path):
     obj = json.loads(r.stdout)
     f = read_discon_in(out)
     # the region-2 gain and the rated torque equal windcontrol's to the precision `tune` prints (5 digits)
-    assert f"{float(f['VS_Rgn2K'][0]):.5g}" == f"{obj['k_opt_hss']:.5g}"
-    assert f"{float(f['VS_RtTq'][0]):.5g}" == f"{obj['rated_torque_hss']:.5g}"
-    perf = out.parent / f["PerfFileName"][0].strip('"')
+    assert f"{f['VS_Rgn2K']:.5g}" == f"{obj['k_opt_hss']:.5g}"
+    assert f"{f['VS_RtTq']:.5g}" == f"{obj['rated_torque_hss']:.5g}"
+    perf = out.parent / f["PerfFileName"]
     assert perf.name == "Cp_Ct_Cq.nrel5mw.txt" and perf.is_file()
     table = read_rosco_cp(perf)
-    assert f["PerfTableSize"] == [str(table.pitch.size), str(table.tsr.size)]
+    assert f["PerfTableSize"] == [table.pitch.size, table.tsr.size]
     t = load_turbine("nrel5mw")
     plant = t.plant("full")
     c = DisconController(rosco_library(), out, turbine=t, dt=0.05)

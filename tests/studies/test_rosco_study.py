@@ -7,7 +7,7 @@ import pandas as pd
 from typer.testing import CliRunner
 
 from windcontrol.cli import app
-from windcontrol.control.discon_in import read_discon_in
+from windcontrol.io.discon_in import read_discon_in
 from windcontrol.models.turbine import load_turbine
 from windcontrol.studies.findings import check_findings
 from windcontrol.studies.rosco_study import CONTROLLERS, RoscoSettings
@@ -45,4 +45,4 @@ def test_study_rosco_quick_writes_table_figures_findings(tmp_path):
     html = (out / "report.html").read_text()
     assert "Findings" in html and "Who wins what" in html
     f = read_discon_in(out / "DISCON_nrel5mw_windcontrol.IN")
-    assert float(f["VS_Rgn2K"][0]) == float(f"{load_turbine('nrel5mw').k_opt_hss:.10e}")
+    assert f["VS_Rgn2K"] == float(f"{load_turbine('nrel5mw').k_opt_hss:.10e}")

@@ -1,7 +1,7 @@
 """windcontrol against ROSCO side by side (issue 22, ``windcontrol study rosco``): the same plant (windcontrol's full
 8-state model), the same Kaimal winds (common random numbers: every controller sees the same records), three
 controllers — ROSCO's compiled library with ROSCO's own DISCON.IN, ROSCO's library with windcontrol's exported
-DISCON.IN (:mod:`windcontrol.control.discon_in`), and windcontrol's baseline controller.
+DISCON.IN (:mod:`windcontrol.io.discon_out`), and windcontrol's baseline controller.
 
 Per wind and seed: mean power, damage-equivalent loads (tower base and shaft m = 4, blade root m = 10, per analysed
 time, the channels of :mod:`windcontrol.studies.loads`), pitch travel [deg per 10 min] and duty (time fraction with
@@ -114,7 +114,7 @@ def _turbine_runs(name: str, s: RoscoSettings, out: Path, progress: Callable[[st
     """All runs of one turbine: (rows, traces)."""
     from windcontrol.control.baseline import baseline_controller
     from windcontrol.control.discon import DisconController, rosco_discon_in, rosco_library, steady_start
-    from windcontrol.control.discon_in import write_discon_in
+    from windcontrol.io.discon_out import write_discon_in
     from windcontrol.models.turbine import load_turbine
     from windcontrol.models.wind import kaimal_batch
     from windcontrol.sim import ActuatorLimits, simulate_batch, simulate_stepping

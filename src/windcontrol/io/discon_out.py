@@ -1,4 +1,5 @@
-"""Write windcontrol's own tuning as a ROSCO DISCON.IN (the ROSCO 2.10 file layout) with its ``Cp_Ct_Cq`` file.
+"""Write windcontrol's own tuning as a ROSCO DISCON.IN (the ROSCO 2.10 file layout) with its ``Cp_Ct_Cq`` file
+(read back with :func:`windcontrol.io.discon_in.read_discon_in`).
 
 ROSCO reads its parameter file by keyword (``value ! Keyword - description``), section by section; the file written
 here has the 2.10 sections in ROSCO's order. What comes from windcontrol (the baseline controller of
@@ -48,7 +49,7 @@ import numpy as np
 
 from windcontrol.errors import ConfigError
 
-__all__ = ["DisconInExport", "read_discon_in", "vs_pi_gains", "write_discon_in"]
+__all__ = ["DisconInExport", "vs_pi_gains", "write_discon_in"]
 
 
 def _arr(v: Any, fmt: str = "{:.6e}") -> str:
@@ -334,24 +335,3 @@ def write_discon_in(turbine: Any, controller: Any, path: str | Path, *, vs_omega
     except OSError as exc:
         raise ConfigError(f"--discon-out: expected a writable file, found {path} ({exc.strerror})") from None
     return DisconInExport(path, perf, {k: v.strip('"') for k, v in fields.items()})
-
-
-def read_discon_in(path: str | Path) -> dict[str, list[str]]:
-    """The values of a DISCON.IN by keyword (``value ... ! Keyword - text``), as strings.
-
-    Raises
-    ------
-    ConfigError
-        The file cannot be read.
-    """
-    try:
-        text = Path(path).read_text(errors="replace")
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read DISCON.IN ({exc.strerror})") from None
-    out: dict[str, list[str]] = {}
-    for line in text.splitlines():
-        code, bang, comment = line.partition("!")
-        if not bang or not code.strip() or not comment.split():
-            continue
-        out[comment.split()[0]] = code.split()
-    return out

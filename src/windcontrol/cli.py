@@ -864,7 +864,7 @@ def tune_cmd(
                                    "dQ_domega": float(s.dqa_domega[i])} for i in range(len(s))]}
     if discon_out is not None:
         from windcontrol.control.baseline import BaselineSettings, baseline_controller
-        from windcontrol.control.discon_in import write_discon_in
+        from windcontrol.io.discon_out import write_discon_in
 
         ex = write_discon_in(t, baseline_controller(t, dt=0.01, settings=BaselineSettings(omega_n=omega_n, zeta=zeta)),
                              discon_out)

@@ -645,7 +645,8 @@ def findings(result: ValidationResult) -> list[dict[str, Any]]:
             f"the PI's torque error Q_req − Q_measured after the step: excursion past zero [% of its peak], PI: {pi}",
             f"increase {o_i:.1f} %, decrease {o_d:.1f} %",
             "overshoot > 10 % on the increase and larger than on the decrease", o_i > 10.0 and o_i > o_d,
-            "no overshoot asymmetry on the virtual rig: its loop is the same for both directions"))
+            "no overshoot asymmetry on the virtual rig with the slowed PI (the source's traces also carried the "
+            "aliasing of its soft real-time loop and serial latency, which the virtual rig does not have)"))
         t_i, t_d = inc_s["torque_error_settle_time"], dec_s["torque_error_settle_time"]
         longer = t_d > 1.5 * t_i
         rows.append(finding(
@@ -669,7 +670,8 @@ def findings(result: ValidationResult) -> list[dict[str, Any]]:
             f"{_SRC}, §11 Further work", "load increase: settling time and RMS tracking error of the model transient "
             "[% of the step], source-like PI vs the loop's tuned PI (torque-error settling as above)",
             f"settling {_fmt_t(t_s)} vs {_fmt_t(t_0)} (ratio {ratio:.2g}); RMS "
-            f"{rms[0]:.1f} % vs {rms[1]:.1f} %", "the source-like PI tracks worse (larger RMS) and settles later",
+            f"{rms[0]:.1f} % vs {rms[1]:.1f} %", "the source-like PI tracks worse (larger RMS) and settles later (the direction; the factor of ten is the "
+            "source's estimate, not tested)",
             rms[0] > rms[1] and ratio > 1.0, "" if rms[0] > rms[1] and ratio > 1.0 else
             "the slower integral does not degrade the step on the virtual rig"))
     off = [r for r in result.steps if not r["compensation"] and r["inertia_emulation"]]

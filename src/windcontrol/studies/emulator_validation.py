@@ -670,7 +670,8 @@ def findings(result: ValidationResult) -> list[dict[str, Any]]:
             f"{_SRC}, §11 Further work", "load increase: settling time and RMS tracking error of the model transient "
             "[% of the step], source-like PI vs the loop's tuned PI (torque-error settling as above)",
             f"settling {_fmt_t(t_s)} vs {_fmt_t(t_0)} (ratio {ratio:.2g}); RMS "
-            f"{rms[0]:.1f} % vs {rms[1]:.1f} %", "the source-like PI tracks worse (larger RMS) and settles later (the direction; the factor of ten is the "
+            f"{rms[0]:.1f} % vs {rms[1]:.1f} %",
+            "the source-like PI tracks worse (larger RMS) and settles later (the direction; the factor of ten is the "
             "source's estimate, not tested)",
             rms[0] > rms[1] and ratio > 1.0, "" if rms[0] > rms[1] and ratio > 1.0 else
             "the slower integral does not degrade the step on the virtual rig"))

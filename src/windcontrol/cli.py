@@ -114,7 +114,7 @@ def _run_novak(out: Path, quick: bool, seed: int) -> None:
     console.print(f"Report: [bold]{result.report_path}[/bold]")
 
 
-STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive", "full-range")
+STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive", "full-range", "rosco")
 
 
 @app.command("study")
@@ -154,6 +154,11 @@ def study_cmd(
             settings = (emulator_validation.ValidationSettings.quick(seed) if quick
                         else emulator_validation.ValidationSettings(seed=seed))
             result = emulator_validation.run(settings, out, progress=on_stage)
+        elif name == "rosco":
+            from windcontrol.studies import rosco_study
+
+            settings = rosco_study.RoscoSettings.quick(seed) if quick else rosco_study.RoscoSettings(seed=seed)
+            result = rosco_study.run(settings, out, progress=on_stage)
         elif name == "predictive":
             from windcontrol.studies import predictive_study
 
@@ -188,10 +193,25 @@ def identify_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
     report: Annotated[Path | None, typer.Option(help="Also write an HTML report (model, modes, validation, "
                                                      "frequency response over the Welch estimate).")] = None,
+    turbine: Annotated[str | None, typer.Option(help="greybox: shipped turbine of the initial guess.")] = None,
+    variant: Annotated[str | None, typer.Option(help="greybox: turbine variant (e.g. a-priori).")] = None,
+    free: Annotated[str, typer.Option(help="greybox: free parameters (J_t,J_g,K_s,B_s,gamma).")] = "J_t,J_g,K_s,B_s",
+    noise: Annotated[str, typer.Option(help="greybox: disturbance | kalman | none.")] = "disturbance",
+    disturbance: Annotated[str, typer.Option(help="greybox: name:kind (first_order | random_walk).")]
+    = "torque_wind:first_order",
+    input_scale_unknown: Annotated[bool, typer.Option("--input-scale-unknown", help="greybox: the input column "
+                                                      "is in an unknown (normalised) scale.")] = False,
 ) -> None:
-    """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures."""
+    """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures.
+    ``--model greybox`` fits the physical two-mass parameters instead (estimates ± std, 95 % intervals,
+    correlations, flags)."""
     from windcontrol.ident.cli_support import identify_from_file
 
+    _output_files(("--report", report))
+    if model.strip().lower() == "greybox":
+        _identify_greybox(data, input, output, dt, time, turbine, variant, free, noise, disturbance,
+                          not input_scale_unknown, as_json)
+        return
     res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop,
                              report=report)
     if as_json:
@@ -207,6 +227,56 @@ def identify_cmd(
     console.print(f"fit (simulation) {res['fit_percent']:.1f} %, one-step {res['fit_percent_1step']:.1f} %, "
                   f"AIC {res['aic']:.4g}; residuals white: {res['residuals_white']}, independent of the input: "
                   f"{res['residuals_independent_of_input']}")
+
+
+MEAN_WIND_MAX = 70.0
+"""Largest mean wind [m/s] a run accepts: 1.4 V_ref of IEC class I (V_ref = 50 m/s), the 50-year extreme 3-s gust
+V_e50 of IEC 61400-1; no mean wind reaches it. Between cut-out and this bound the supervisor shuts the turbine down."""
+
+
+def check_mean_wind(mean: float, field_name: str) -> None:
+    """Refuse a mean wind outside [0, 70] m/s (see ``MEAN_WIND_MAX``), or not finite."""
+    from windcontrol.errors import ConfigError
+
+    if not (np.isfinite(mean) and 0.0 <= mean <= MEAN_WIND_MAX):
+        raise ConfigError(f"{field_name}: expected a mean wind speed within 0-{MEAN_WIND_MAX:g} m/s (the IEC class I "
+                          f"50-year extreme gust), found {mean:g} m/s")
+
+
+def _output_files(*options: tuple[str, Path | None]) -> None:
+    """Check each (option, path) given names a writable file (folders created), before anything runs."""
+    from windcontrol.report import writable_file
+
+    for name, path in options:
+        if path is not None:
+            writable_file(path, name)
+
+
+def _identify_greybox(data, input, output, dt, time, turbine, variant, free, noise, disturbance, scale_known,
+                      as_json) -> None:
+    from windcontrol.errors import ConfigError
+    from windcontrol.ident.cli_greybox import greybox_from_file
+
+    if turbine is None:
+        raise ConfigError("turbine: --model greybox needs --turbine NAME (the initial guess), found none")
+    res = greybox_from_file(data, input, output, turbine=turbine, variant=variant, free=free, noise=noise,
+                            disturbance=disturbance, dt=dt, time=time, input_scale_known=scale_known)
+    if as_json:
+        _print_json(res)
+        return
+    table = Table(title=f"grey box ({res['noise']}), {res['n_samples']} samples at {res['dt']:g} s")
+    for col in ("parameter", "estimate", "std", "95 % interval", "flag"):
+        table.add_column(col)
+    for r in res["estimates"]:
+        table.add_row(r["parameter"], f"{r['estimate']:.5g}", f"{r['std']:.3g}",
+                      f"[{r['ci95_low']:.5g}, {r['ci95_high']:.5g}]", r["flag"])
+    console.print(table)
+    names = res["correlation"]["names"]
+    console.print("correlation: " + "; ".join(f"{names[i]}–{names[j]} {res['correlation']['matrix'][i][j]:+.3f}"
+                                              for i in range(len(names)) for j in range(i + 1, len(names))))
+    for name, v in res["noise_parameters"].items():
+        console.print(f"{name}: " + ", ".join(f"{k} {x:.4g}" if isinstance(x, float) else f"{k} {x}"
+                                              for k, x in v.items()))
 
 
 _SUMMARY_ROWS = (  # (key, label, scale, unit)
@@ -249,6 +319,12 @@ def simulate_cmd(
     omega_n: Annotated[float, typer.Option(help="Pitch-loop natural frequency of the baseline controller "
                                                 "\\[rad/s].")] = 0.6,
     zeta: Annotated[float, typer.Option(help="Pitch-loop damping ratio of the baseline controller \\[-].")] = 0.7,
+    controller: Annotated[str, typer.Option(help="baseline, rosco (ROSCO's installed libdiscon with its DISCON.IN "
+                                                 "for the turbine) or discon:PATH (a Bladed-style DISCON library; "
+                                                 "needs --discon-in). DISCON controllers run in the stepping "
+                                                 "driver, one seed per command.")] = "baseline",
+    discon_in: Annotated[Path | None, typer.Option(help="Parameter file (DISCON.IN) of --controller discon:PATH "
+                                                        "(or another one for rosco).")] = None,
     speed_noise: Annotated[float, typer.Option(help="White noise on the measured generator speed (low-speed "
                                                     "side) \\[rad/s].")] = 0.0,
     tach_pulses: Annotated[int, typer.Option(help="Pulse tachometer on the generator speed: pulses per "
@@ -264,7 +340,7 @@ def simulate_cmd(
                                                   "emergency shutdown on overspeed, acceleration, vibration.")]
     = True,
 ) -> None:
-    """Closed-loop simulation of a turbine (full 8-state plant) with the baseline controller.
+    """Closed-loop simulation of a turbine (full 8-state plant) with the baseline controller or a DISCON library.
 
     Summary statistics in SI units (--json): power_mean \\[W], rotor_speed_mean/max/std \\[rad/s], tsr_mean \\[-],
     gen_torque_std \\[N m], pitch_mean \\[rad], duration \\[s].
@@ -281,13 +357,23 @@ def simulate_cmd(
         raise ConfigError(f"--seed: expected a non-negative integer, found {seed}")
     if tach_pulses < 0:
         raise ConfigError(f"--tach-pulses: expected a non-negative number of pulses, found {tach_pulses}")
+    check_mean_wind(mean, "--mean")
+    _output_files(("--out", out), ("--plot", plot))  # before the run, not after it
     t = load_turbine(turbine, variant=variant)
     plant = t.plant("full")
-    ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
-    if supervisor:
-        from windcontrol.control.supervisor import SupervisorSettings, supervised
+    if controller == "baseline":
+        ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
+        if supervisor:
+            from windcontrol.control.supervisor import SupervisorSettings, supervised
 
-        ctrl = supervised(ctrl, SupervisorSettings.for_turbine(t))
+            ctrl = supervised(ctrl, SupervisorSettings.for_turbine(t))
+    else:
+        from windcontrol.control.discon import discon_from_spec
+
+        ctrl = discon_from_spec(controller, discon_in, t, dt_ctrl)
+        if seeds > 1:
+            raise ConfigError(f"--seeds: expected 1 with --controller {controller} (the stepping driver runs one "
+                              f"seed per command), found {seeds}")
     sensor = pulse_tachometer(tach_pulses, dt_ctrl, noise_std=speed_noise) if tach_pulses else Sensor(speed_noise)
     seed_list = [seed + i for i in range(seeds)]
     winds = [wind_from_spec(wind, mean, duration, dt, s, turbulence_class, turbine_class=turbine_class,
@@ -297,7 +383,12 @@ def simulate_cmd(
             "turbine_class": turbine_class, "wind_seeds": seed_list, "turbine_file": str(t.source)}
     kw = dict(duration=duration, dt_plant=dt, sensors={"omega_g": sensor}, actuators=ActuatorLimits.for_turbine(t),
               decimation=decimation, metadata=meta)
-    if seeds == 1:
+    if controller != "baseline":
+        from windcontrol.sim import simulate_stepping
+
+        with err_console.status(f"simulating {duration:g} s of {t.name} with {ctrl.description} …"):
+            res = simulate_stepping(plant, ctrl, winds[0], seed=seed, **kw)
+    elif seeds == 1:
         with err_console.status(f"simulating {duration:g} s of {t.name} (compiling on first use) …"):
             res = simulate(plant, ctrl, winds[0], seed=seed, **kw)
     else:
@@ -427,8 +518,10 @@ def campaign_run_cmd(
     )
 
     from windcontrol.campaign import load_campaign, run_plan
+    from windcontrol.report import writable_folder
 
     camp, text = load_campaign(file)  # validated before any cluster starts
+    writable_folder(out, "--out")  # so is the result folder (created), before any worker starts
     executor, close = _campaign_executor(out, scheduler, local_cluster, workers)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -462,31 +555,46 @@ def campaign_status_cmd(
     folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Cases and batches by status, sessions, failures, and a read-back check of every result file."""
+    """Cases and batches by status, sessions, failures, and an integrity check of the store: the catalogue against
+    the campaign, every result file against its SHA-256 and cases. Exit status 1 when it lists problems."""
     from windcontrol.campaign import CampaignStore
 
     store = CampaignStore.open(folder)
-    counts = store.counts()
-    batches = store.batches()
-    failed = [{"batch_id": b.batch_id, "error": b.error} for b in batches if b.status == "failed"]
+    st = store.status()
+    counts = st["cases"]
+    failed = [{"batch_id": b.batch_id, "error": b.error} for b in store.batches() if b.status == "failed"]
     problems = store.verify()
-    obj = {"campaign": store.campaign.name, "cases": counts,
-           "batches": {s: sum(b.status == s for b in batches) for s in ("pending", "running", "done", "failed")},
-           "sessions": store.sessions(), "failed": failed, "problems": problems}
+    obj = {"campaign": store.campaign.name, "cases": counts, "batches": st["batches"],
+           "stale_running": st["stale_running"], "sessions": store.sessions(), "failed": failed,
+           "problems": problems}
     if as_json:
         _print_json(obj)
-        return
+    else:
+        _print_status(store, folder, obj)
+    if problems:
+        raise typer.Exit(1)
+
+
+def _print_status(store, folder: Path, obj: dict) -> None:
+    counts = obj["cases"]
     table = Table(title=f"campaign {store.campaign.name} · {folder}")
     for col in ("status", "cases", "batches"):
         table.add_column(col, justify="right")
     for s in ("done", "pending", "running", "failed"):
         table.add_row(s, str(counts[s]), str(obj["batches"][s]))
-    table.add_row("total", str(counts["total"]), str(len(batches)))
+    table.add_row("total", str(counts["total"]), str(sum(obj["batches"].values())))
     console.print(table)
-    console.print(f"{len(obj['sessions'])} session(s): " + "; ".join(s["executor"] for s in obj["sessions"]))
-    for f in failed:
-        console.print(f"batch {f['batch_id']} failed: {f['error']}", markup=False, highlight=False)
-    console.print("files: all read back" if not problems else "files: " + "; ".join(problems), markup=False)
+    plain = dict(markup=False, highlight=False, emoji=False, soft_wrap=True)
+    console.print(f"{len(obj['sessions'])} session(s): " + "; ".join(s["executor"] for s in obj["sessions"]), **plain)
+    if obj["stale_running"]:
+        console.print(f"{obj['stale_running']} batch(es) left running by a runner that is gone: counted pending "
+                      "(run the campaign again to resume)", **plain)
+    for f in obj["failed"]:
+        console.print(f"batch {f['batch_id']} failed: {f['error']}", **plain)
+    if not obj["problems"]:
+        console.print("files: all read back, checksums and catalogue verified", **plain)
+    for p in obj["problems"]:
+        console.print(f"problem: {p}", **plain)
 
 
 @campaign_app.command("report")
@@ -522,6 +630,10 @@ def rig_cmd(
     load: Annotated[float, typer.Option(help="Initial load per phase \\[ohm], one of the load bank.")] = 2.0,
     turbine: Annotated[str, typer.Option(help="Turbine whose rig inertia and generator are simulated.")]
     = "small300w",
+    watch_fd: Annotated[int | None, typer.Option(hidden=True, help="Pipe from the parent: stop at its end.")]
+    = None,
+    parent_pid: Annotated[int | None, typer.Option(hidden=True, help="Stop when this parent process dies.")]
+    = None,
 ) -> None:
     """The virtual rig: DC motor + Mentor II drive + 300 W PMSG + load bank + two SCPI meters on ptys."""
     from windcontrol.emulator.rig import RigParams, serve_virtual_rig, with_load
@@ -537,7 +649,7 @@ def rig_cmd(
             console.print(f"{role}: {names[role]}")
         sys.stdout.flush()
 
-    serve_virtual_rig(params, port_file, seed=seed, on_ready=ready)
+    serve_virtual_rig(params, port_file, seed=seed, on_ready=ready, watch_fd=watch_fd, parent_pid=parent_pid)
 
 
 @app.command("emulate")
@@ -570,11 +682,15 @@ def emulate_cmd(
 
     if not 1.0 <= rate <= 1000.0:
         raise ConfigError(f"--rate: expected 1–1000 Hz, found {rate:g}")
+    if not (wind >= 0.0 and wind < float("inf")):  # the upper bound (cut-out) once the turbine is read
+        raise ConfigError(f"--wind: expected a wind speed ≥ 0 m/s, found {wind:g}")
     cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation,
                          io_timeout=io_timeout, kp=kp, ki=ki)
 
     def ready(info: dict) -> None:
-        console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}")
+        rig_info = f"  rig pid {info['rig_pid']} control {info['ports']['control']}" if info.get("rig_pid") else ""
+        console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}"
+                      + rig_info, markup=False, highlight=False, soft_wrap=True)
         sys.stdout.flush()
 
     run_emulate(turbine, rig, http, config=cfg, log_path=log, token=token, seed=seed, on_ready=ready,
@@ -593,6 +709,20 @@ def estop_cmd(
     sample = send_estop(http, token, timeout)
     console.print(f"e-stop latched: {sample.get('trip_message') or sample.get('trip_cause')}", markup=False,
                   highlight=False)
+
+
+@app.command("reset")
+def reset_cmd(
+    http: Annotated[str, typer.Option(help="Dashboard HOST:PORT of the running emulator.")] = "127.0.0.1:8050",
+    token: Annotated[str | None, typer.Option(help="The dashboard's token, if it has one.")] = None,
+    timeout: Annotated[float, typer.Option(help="Deadline for the loop to report the trip cleared \\[s].")] = 5.0,
+) -> None:
+    """Clear a latched trip of a running `windcontrol emulate` through its dashboard (refused while the cause
+    persists; the loop then stays tripped and the reason is printed)."""
+    from windcontrol.emulator.session import send_reset
+
+    sample = send_reset(http, token, timeout)
+    console.print(f"trip cleared: wind {sample.get('wind')} m/s", markup=False, highlight=False)
 
 
 @app.command("tune-compensation")
@@ -669,6 +799,9 @@ def tune_cmd(
     omega_n: Annotated[float, typer.Option(help="Pitch-loop natural frequency \\[rad/s].")] = 0.6,
     zeta: Annotated[float, typer.Option(help="Pitch-loop damping ratio \\[-].")] = 0.7,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
+    discon_out: Annotated[Path | None, typer.Option(help="Also write the baseline controller's tuning as a ROSCO "
+                                                         "2.10 DISCON.IN here (its Cp_Ct_Cq file beside it).")]
+    = None,
 ) -> None:
     """Operating schedule (trim across winds) and pole-placement pitch gains.
 
@@ -687,6 +820,13 @@ def tune_cmd(
            "gearbox_ratio": s.gearbox_ratio, "rated_torque_lss": s.rated_torque, "rated_torque_hss": s.rated_torque_hss,
            "wind_rated": s.wind_rated, "omega_n": omega_n, "zeta": zeta, "operating": s.to_records(),
            "pitch_schedule": [{k: r[k] for k in ("wind", "pitch", "kp", "ki")} for r in g.to_records()]}
+    if discon_out is not None:
+        from windcontrol.control.baseline import BaselineSettings, baseline_controller
+        from windcontrol.control.discon_in import write_discon_in
+
+        ex = write_discon_in(t, baseline_controller(t, dt=0.01, settings=BaselineSettings(omega_n=omega_n, zeta=zeta)),
+                             discon_out)
+        obj["discon_out"] = {"path": str(ex.path), "perf_file": str(ex.perf_path), "fields": ex.fields}
     if as_json:
         _print_json(obj)
         return
@@ -707,6 +847,8 @@ def tune_cmd(
                       f"{r['pitch'] * 180 / 3.141592653589793:.2f}", f"{r['torque_gen'] / 1e3:.1f}",
                       f"{r['power'] / 1e3:.0f}", f"{float(kp):.4g}", f"{float(ki):.4g}")
     console.print(table)
+    if discon_out is not None:
+        console.print(f"DISCON.IN (ROSCO 2.10): [bold]{discon_out}[/bold] with {obj['discon_out']['perf_file']}")
 
 
 @app.command("loads")
@@ -730,6 +872,7 @@ def loads_cmd(
     from windcontrol.models.turbine import load_turbine
     from windcontrol.studies.loads import LoadSweepSettings, load_sweep
 
+    _output_files(("--plot", plot))
     t = load_turbine(turbine)
     wl = _parse_winds(winds)
     settings = LoadSweepSettings(winds=tuple(wl), seeds=seeds, duration=duration, lead_in=lead_in, v_mean=v_mean, k=k)
@@ -790,12 +933,22 @@ def loads_cmd(
                   f"{res.lifetime['DEL_blade_root_m10'] / 1e3:.0f} kN m; batch {res.seconds:.1f} s")
 
 
-def main() -> None:
-    """Console-script entry point: library errors become one line on stderr and exit status 2."""
+def error_line(exc: BaseException) -> str:
+    """The one stderr line of an error: ``error: <message>`` with line breaks folded, printed verbatim (no rich
+    markup, emoji codes or highlighting: ``4:cat:2`` stays ``4:cat:2``)."""
+    return "error: " + " ".join(str(exc).split("\n")).strip() + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: library errors become one line on stderr and exit status 2.
+
+    ``argv`` (default ``sys.argv[1:]``) lets tests run the real entry point in-process.
+    """
     try:
-        app(standalone_mode=True)
+        app(args=argv, prog_name="windcontrol", standalone_mode=True)
     except WindControlError as exc:
-        err_console.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        sys.stderr.write(error_line(exc))
+        sys.stderr.flush()
         sys.exit(2)
 
 

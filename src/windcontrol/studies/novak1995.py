@@ -58,6 +58,9 @@ class NovakSettings:
     prbs_amplitude [N m] : external excitation amplitude added to the PI output
     id_intensity [-] : turbulence intensity during the identification experiment (a calm 10-minute period)
     ts_kp, tq_kp : fixed inner-loop gains of TS and TQ [-]
+    grey_box_starts : starts of the grey-box fit [-]
+    prbs_clock : PRBS clock period [samples]; None chooses it so the PRBS period covers the a-priori model's
+        real pole (`windcontrol.studies.novak_ident.prbs_clock_for`)
     """
 
     seed: int = 1
@@ -78,6 +81,7 @@ class NovakSettings:
     ts_kp: float = 4.0
     tq_kp: float = 4.0
     grey_box_starts: int = 3
+    prbs_clock: int | None = None
 
     def __post_init__(self) -> None:
         require_positive(self, ("wind_mean", "hub_height", "dt_ctrl", "dt_plant", "nl_duration", "id_duration",
@@ -118,10 +122,12 @@ class NovakResult:
     step: dict[str, Any] = field(default_factory=dict)
     nonlinear: list[dict[str, Any]] = field(default_factory=list)
     runaway: dict[str, Any] = field(default_factory=dict)
+    findings: list[dict[str, Any]] = field(default_factory=list)
     report_path: Path | None = None
 
     def to_json(self) -> dict[str, Any]:
-        d = {k: getattr(self, k) for k in ("identification", "coupling", "linear", "step", "nonlinear", "runaway")}
+        d = {k: getattr(self, k) for k in ("findings", "identification", "coupling", "linear", "step", "nonlinear",
+                                           "runaway")}
         d["settings"] = asdict(self.settings)
         return d
 
@@ -279,6 +285,9 @@ def run(settings: NovakSettings, out: str | Path, progress: Callable[[str], None
     done(STAGES[4])
     result.runaway = novak_nonlinear.runaway_study(turbine, model, settings)
     done(STAGES[5])
+    from windcontrol.studies.novak_findings import novak_findings
+
+    result.findings = novak_findings(result)
     (out / "results.json").write_text(json.dumps(result.to_json(), default=float, indent=1))
     result.report_path = novak_report.write_report(result, model, out)
     done(STAGES[6])

@@ -401,6 +401,7 @@ def simulate_cmd(
                                  chunk_size=min(seeds, 16), progress=lambda done, total: prog.update(task,
                                                                                                     completed=done),
                                  **kw)
+    supervisor = supervisor and controller == "baseline"  # a DISCON library runs its own supervision
     if supervisor:
         from windcontrol.control.supervisor import annotate_supervisor
 

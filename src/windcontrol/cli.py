@@ -801,7 +801,7 @@ def loads_cmd(
                   f"{res.lifetime['DEL_blade_root_m10'] / 1e3:.0f} kN m; batch {res.seconds:.1f} s")
 
 
-def error_line(exc: BaseException) -> str:
+def error_line(exc: BaseException | str) -> str:
     """The one stderr line of an error: ``error: <message>`` with line breaks folded, printed verbatim (no rich
     markup, emoji codes or highlighting: ``4:cat:2`` stays ``4:cat:2``)."""
     return "error: " + " ".join(str(exc).split("\n")).strip() + "\n"
@@ -812,12 +812,26 @@ def main(argv: list[str] | None = None) -> None:
 
     ``argv`` (default ``sys.argv[1:]``) lets tests run the real entry point in-process.
     """
+    try:  # typer >= 0.22 vendors click as typer._click; older ones use click itself
+        from typer._click import exceptions as cx
+    except ImportError:
+        from click import exceptions as cx
+
     try:
-        app(args=argv, prog_name="windcontrol", standalone_mode=True)
+        rc = app(args=argv, prog_name="windcontrol", standalone_mode=False)
+    except cx.NoArgsIsHelpError as exc:  # `windcontrol`, `windcontrol campaign`: typer printed the help already
+        sys.exit(exc.exit_code)
+    except cx.ClickException as exc:  # a usage error (bad option value, unknown command): one line too
+        sys.stderr.write(error_line(exc.format_message()))
+        sys.exit(exc.exit_code)
+    except typer.Abort:
+        sys.stderr.write("error: aborted\n")
+        sys.exit(130)
     except WindControlError as exc:
         sys.stderr.write(error_line(exc))
         sys.stderr.flush()
         sys.exit(2)
+    sys.exit(rc if isinstance(rc, int) else 0)
 
 
 if __name__ == "__main__":

@@ -246,3 +246,13 @@ def test_binary_campaign_file(tmp_path: Path, capsys) -> None:
     p = tmp_path / "camp.toml"
     p.write_bytes(b"name = \"x\"\n\xff\xfe\x00garbage")
     assert_one_line(*run_main(["campaign", "run", p, "--out", tmp_path / "o"], capsys)[::2], "UTF-8", str(p))
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["simulate", "--mean", "abc"], "Invalid value for '--mean'"),
+    (["nosuch"], "No such command 'nosuch'"),
+    (["campaign", "status"], "Missing argument 'folder'"),
+])
+def test_usage_errors_are_one_line_too(capsys, args: list[str], needle: str) -> None:
+    """click's usage errors came as a multi-line rich box; now one line, exit 2, like every other error."""
+    assert_one_line(*run_main(args, capsys)[::2], needle)

@@ -102,3 +102,26 @@ def test_bad_openfast_input_is_one_line(pcrunch_data, tmp_path):
     assert "--channels ['NoSuch']" in str(r.exception)
     r = runner.invoke(app, ["turbine", "import", str(tmp_path / "none.fst"), "--out", str(tmp_path / "x.toml")])
     assert "fst_path: expected an existing OpenFAST .fst file" in str(r.exception)
+
+
+def test_tune_reports_the_aero_sensitivities_its_schedule_uses():
+    from windcontrol.models.aero import torque_aero
+
+    r = runner.invoke(app, ["tune", "--turbine", "iea15mw", "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    t = load_turbine("iea15mw")
+    ops = {o["wind"]: o for o in out["operating"]}
+    reg3 = [s for s in out["aero_sensitivities"] if s["region"] == "3"]
+    assert len(reg3) >= 10 and all(s["dQ_dpitch"] < 0 < s["dQ_dwind"] for s in reg3)
+
+    def q(om, v, b):
+        return float(torque_aero(t.cp_model, om, v, b, t.radius, t.rho))
+
+    for s in reg3[::3]:
+        o = ops[s["wind"]]
+        om, v, b = o["omega_r"], o["wind"], o["pitch"]
+        h = 1e-4  # central differences of the interpolated table (smooth inside a cell): 1e-3 relative
+        fd = ((q(om, v, b + h) - q(om, v, b - h)) / (2 * h), (q(om, v + h, b) - q(om, v - h, b)) / (2 * h),
+              (q(om + h, v, b) - q(om - h, v, b)) / (2 * h))
+        np.testing.assert_allclose([s["dQ_dpitch"], s["dQ_dwind"], s["dQ_domega"]], fd, rtol=1e-3)

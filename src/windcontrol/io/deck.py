@@ -249,7 +249,10 @@ def openfast_turbine_toml(fst_path: str | Path, *, name: str | None = None, cp_t
     """A windcontrol turbine file (TOML text, units in the values, a provenance comment per value) from a deck.
     ``relative_to``: folder the cp-table path is written relative to (the TOML's folder)."""
     info = deck_values(fst_path, cp_table=cp_table, discon=discon, allow_floating=allow_floating)
-    fst = Path(fst_path)
+    return _toml_text(info, Path(fst_path), name, relative_to)
+
+
+def _toml_text(info: dict[str, Any], fst: Path, name: str | None, relative_to: str | Path | None) -> str:
     nm = name or fst.stem.lower()
     lines = [f"# windcontrol turbine imported from the OpenFAST deck {fst.name} by windcontrol.io.openfast",
              "# (openfast_io readers); each value's comment names the deck file and field it comes from.",
@@ -288,8 +291,7 @@ def load_openfast_turbine(fst_path: str | Path, *, cp_table: str | Path | None =
     from windcontrol.models.turbine import load_turbine
 
     info = deck_values(fst_path, cp_table=cp_table, discon=discon, allow_floating=allow_floating)
-    text = openfast_turbine_toml(fst_path, cp_table=info["cp_file"], discon=info["files"]["discon"],
-                                 allow_floating=allow_floating)
+    text = _toml_text(info, Path(fst_path), None, None)
     with tempfile.TemporaryDirectory(prefix="windcontrol-deck-") as tmp:
         p = Path(tmp) / "turbine.toml"
         p.write_text(text)

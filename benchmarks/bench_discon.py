@@ -6,7 +6,7 @@ Prints:
 * the bare cost of one DISCON call [µs] (the library alone, no plant);
 * wall and CPU time of the 600 s closed-loop run through ``simulate_stepping`` (compiled pieces warm), controller
   steps per second, and the share the library takes of it;
-* the same run at dt_ctrl = 0.025 s (ROSCO's OpenFAST communication interval) for comparison.
+* the same run at dt_ctrl = 0.05 s (5 plant steps per controller call) for comparison.
 
 Target (issue 22): ≤ 3 s wall (≥ 20,000 controller steps/s). Run: ``.venv/bin/python benchmarks/bench_discon.py``.
 On a shared machine wall times include waiting for the CPU; CPU times are process times.
@@ -28,16 +28,17 @@ from windcontrol.sim import ActuatorLimits, simulate_stepping
 DURATION, DT, MEAN = 600.0, 0.01, 12.0
 
 
-def _bare_call_us(ctrl: DisconController, n: int = 20000) -> float:
+def _bare_call_us(ctrl: DisconController, n: int = 20000) -> tuple[float, float]:
+    """(wall, CPU) per call of ``ctrl.step`` (the library and its swap-array wrapper) [µs]."""
     s = ctrl.init()
     y = np.array([1.2, 1.2, 0.05, 4.0e6, 4.8e6, MEAN, 0.0])
     s, _ = ctrl.step(None, s, y, 0.0)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(1, n + 1):
         s, _ = ctrl.step(None, s, y, k * ctrl.dt)
-    us = (time.perf_counter() - t0) / n * 1e6
+    us, cpu = (time.perf_counter() - t0) / n * 1e6, (time.process_time() - c0) / n * 1e6
     ctrl.finish(None, s)
-    return us
+    return us, cpu
 
 
 def _run(plant, ctrl, wind, x0, u0, lim) -> tuple[float, float]:
@@ -53,15 +54,17 @@ def main() -> None:
     wind = kaimal(MEAN, DURATION, DT, seed=1, hub_height=t.hub_height)
     x0, u0 = steady_start(t, plant, float(wind.values[0]))
     print(f"load average {os.getloadavg()[0]:.1f} (cores: {os.cpu_count()})")
-    for dt_c in (DT, 0.025):
+    for dt_c in (DT, 0.05):
         c = DisconController(rosco_library(), rosco_discon_in("nrel5mw"), turbine=t, dt=dt_c)
-        us = _bare_call_us(c)
-        simulate_stepping(plant, c, wind, duration=2.0, dt_plant=DT, x0=x0, u0=u0, actuators=lim, decimation=10)
+        us, us_cpu = _bare_call_us(c)
+        # warm-up of the compiled pieces on the full-length run's shapes
+        simulate_stepping(plant, c, wind, duration=DURATION, dt_plant=DT, x0=x0, u0=u0, actuators=lim,
+                          decimation=10)
         wall, cpu = _run(plant, c, wind, x0, u0, lim)
         n = DURATION / dt_c
-        print(f"dt_ctrl {dt_c:g} s: bare DISCON call {us:.1f} us; 600 s closed loop wall {wall:.2f} s, "
-              f"CPU {cpu:.2f} s, {n / wall:,.0f} controller steps/s "
-              f"(library share {n * us * 1e-6 / wall:.0%}); target <= 3 s wall")
+        print(f"dt_ctrl {dt_c:g} s: bare DISCON step {us:.1f} us wall / {us_cpu:.1f} us CPU; 600 s closed loop "
+              f"wall {wall:.2f} s, CPU {cpu:.2f} s: {n / wall:,.0f} controller steps per wall-s, {n / cpu:,.0f} per "
+              f"CPU-s (library share of the CPU {n * us_cpu * 1e-6 / cpu:.0%}); target <= 3 s wall")
 
 
 if __name__ == "__main__":

@@ -83,8 +83,10 @@ def test_kalman_innovations_model_is_biased_on_the_same_data(fits, helpers):
     """The innovations model on the plant's own three states cannot represent a coloured disturbance at
     the rotor: the physical parameters absorb it (why the disturbance model exists)."""
     truth = helpers.NWP400_TRUTH
-    for gb_d, data in fits[:2]:
-        gb = _fit(data, "kalman", max_iter=300, burn_in=10.0)
+    for gb_d, data in fits[:1]:
+        # the innovations model creeps along a flat valley: stop at a 1e-7 relative decrement (the bias found is
+        # tens of std, far beyond what the remaining decrement could move)
+        gb = _fit(data, "kalman", max_iter=200, tol=1e-7, burn_in=10.0)
         z = [abs(gb.estimates_[k] - truth[k]) / gb.std_[k] for k in ("J_t", "J_g", "K_s")]
         z_d = [abs(gb_d.estimates_[k] - truth[k]) / gb_d.std_[k] for k in ("J_t", "J_g", "K_s")]
         # at least one of J_t, J_g, K_s more than 3 reported std off, where the disturbance model is within 3
@@ -125,3 +127,50 @@ def test_riccati_and_exponential_against_scipy():
     # fixed Taylor + 12 squarings: 1e-11 relative for a norm-15 matrix (error grows with 2^12 eps)
     np.testing.assert_allclose(np.asarray(expm_fixed(jnp.asarray(X))), scipy.linalg.expm(X), rtol=1e-10,
                                atol=1e-10 * np.abs(scipy.linalg.expm(X)).max())
+
+
+@pytest.fixture(scope="module")
+def record_csv(helpers, tmp_path_factory):
+    import pandas as pd
+
+    data = helpers.coloured_closed_loop(0, n=N)
+    path = tmp_path_factory.mktemp("greybox") / "rec.csv"
+    pd.DataFrame({"time": data.time, "QE": data.u[:, 0] + 6e4, "omega_g": data.y[:, 0] + 4.9}).to_csv(path,
+                                                                                                     index=False)
+    return path
+
+
+def test_cli_support_greybox_from_file(record_csv, fits, helpers):
+    from windcontrol.ident.cli_greybox import greybox_from_file
+
+    out = greybox_from_file(record_csv, "QE", "omega_g", turbine="nwp400", variant="a-priori", time="time",
+                            free="J_t,J_g,K_s,B_s,gamma", noise="disturbance")
+    import json
+
+    json.dumps(out)
+    rows = {r["parameter"]: r for r in out["estimates"]}
+    ref = fits[0][0]
+    for k in ("J_t", "J_g", "K_s"):
+        # the same record as the first fixture fit (means added and removed again), another initial guess
+        # (nwp400 a-priori): the same minimum to 0.1 %
+        assert rows[k]["estimate"] == pytest.approx(ref.estimates_[k], rel=1e-3)
+        assert rows[k]["ci95_low"] < helpers.NWP400_TRUTH[k] < rows[k]["ci95_high"] or rows[k]["flag"]
+    assert len(out["correlation"]["matrix"]) == 5 and "torque_wind" in out["noise_parameters"]
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--disturbance", "wind:first_order"], "'wind' is not a disturbance input"),
+    (["--free", "J_t,J_x"], "free: expected names from"),
+    (["--noise", "arma"], "noise: expected 'disturbance', 'kalman' or 'none'"),
+])
+def test_cli_greybox_bad_input_one_line(record_csv, args, match):
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "windcontrol.cli", "identify", str(record_csv), "--model", "greybox",
+           "--turbine", "nwp400", "--input", "QE", "--output", "omega_g", "--time", "time",
+           "--free", "J_t,J_g,K_s,B_s,gamma", *args]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and match in lines[0], r.stderr

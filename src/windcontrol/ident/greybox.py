@@ -203,14 +203,14 @@ class GreyBox:
         """Refuse free parameters that an unknown input scale leaves undetermined (a null direction of the
         sensitivity matrix extended by the input gain)."""
         res, jac = fns[0], fns[1]
-        J = np.asarray(jac(theta0, *args, u, y))[:, :len(free)]
+        J = np.asarray(jac(theta0, *args, u, y))  # all columns: noise intensities may scale along
         js = np.asarray(res(theta0, *args, u, y)) - np.asarray(res(theta0, *args, jnp.zeros_like(u), y))
         M = np.column_stack([J, js])
         M = M / np.maximum(np.linalg.norm(M, axis=0), 1e-300)
         _, sv, vt = np.linalg.svd(M, full_matrices=False)
         if sv[-1] < 1e-6 * sv[0]:
             null = vt[-1, :len(free)]
-            names = [nm for nm, v in zip(free, null, strict=True) if abs(v) > 0.1]
+            names = [nm for nm, v in zip(free, null, strict=True) if abs(v) > 0.05]
             raise DataError(f"free: {names} are fixed only by the record's normalisation (input scale unknown): "
                             "only their ratios are identifiable; expected at least one of them fixed "
                             "(e.g. an inertia or the inertia sum), found all free")

@@ -12,7 +12,8 @@ from windcontrol.studies import full_range as fr
 from windcontrol.studies.findings import NOT_ATTEMPTED, check_findings
 
 # one row per rule of Bottasso's state diagram and yaw logic (a keyword of its claim)
-SUPERVISOR_RULES = ("idling → start-up", "start-up → power production", "exceeds cut-out", "hysteresis",
+SUPERVISOR_RULES = ("idling → start-up when", "start-up → power production when", "exceeds cut-out", "hysteresis",
+                    "goes back to power production",
                     "falls below cut-in", "ends in idling", "on a failure", "on overspeed", "on vibrations",
                     "emergency shutdown is final")
 YAW_RULES = ("below cut-in the yaw takes no action", "reduces the duty cycle", "region 2", "region 3", "slow drift",

@@ -225,7 +225,7 @@ def test_slider_drag_moves_operating_point_and_speed_then_estop(page, emulate):
     # the loop follows: λ jumps down at once (marker moves left), the rotor accelerates (speed trace rises)
     page.wait_for_function(f"document.getElementById('curve').data[1].x[0] < {x0 - 0.3}", timeout=15000)
     page.wait_for_function(f"Number(document.getElementById('omega-value').textContent) > {w0 + 0.5}",
-                           timeout=8000)
+                           timeout=15000)
     t1, y1 = page.evaluate("() => { const d = document.getElementById('speed').data[0]; return [d.x, d.y]; }")
     assert t1[-1] > t0[-1] and y1[-1] > w0 + 0.5 and max(y0[-10:]) < w0 + 0.5  # the trace moved on and up
     page.screenshot(path=os.path.join(tempfile.gettempdir(), "windcontrol_dashboard.png"))

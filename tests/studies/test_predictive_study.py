@@ -195,7 +195,8 @@ def test_two_consecutive_eogs_cover_all_four_controllers(study):
     n = min(got.size, expect.size)
     np.testing.assert_allclose(got[:n], expect[:n], rtol=0, atol=1e-9)  # the logged wind is the record itself
     # two real gusts: each peaks at V_hub + 2·0.37·V_gust (shape −2 at mid-gust), V_gust ≈ 6 m/s here → ≈ +4.4 m/s
-    peaks = [expect[(np.arange(n) * 0.01 >= a) & (np.arange(n) * 0.01 < a + 10.5)].max() for a in (5.0, 15.5)]
+    tt = np.arange(expect.size) * 0.01
+    peaks = [expect[(tt >= a) & (tt < a + 10.5)].max() for a in (5.0, 15.5)]
     assert min(peaks) > 15.0 + 3.0
     j = json.loads((out / "results.json").read_text())["eog"]
     for k in ("pid", "lqr", "nmpc", "rapc"):

@@ -117,6 +117,9 @@ def greybox_rows(n: int, repeats: int) -> list[tuple[str, float, float, tuple[fl
 
     spec = iu.spec_from_file_location("ident_conftest", Path(__file__).parents[1] / "tests/ident/conftest.py")
     mod = iu.module_from_spec(spec)
+    import sys
+
+    sys.modules["ident_conftest"] = mod  # dataclasses look their module up while the file executes
     spec.loader.exec_module(mod)
     from windcontrol.ident import GreyBox
     from windcontrol.ident.disturbance import TwoMassLinearParams, two_mass_linear_plant

@@ -8,6 +8,7 @@ Workflow as MATLAB's System Identification Toolbox: ``IdData`` → estimate (``A
 from windcontrol.ident._base import ClosedLoopBiasWarning, NotFittedError
 from windcontrol.ident.continuous import ContinuousModel, to_continuous
 from windcontrol.ident.data import IdData, from_frame, load_csv, load_parquet
+from windcontrol.ident.disturbance import TwoMassLinearParams, two_mass_linear_plant
 from windcontrol.ident.excitation import chirp, crest_factor, multisine, prbs
 from windcontrol.ident.greybox import GreyBox
 from windcontrol.ident.physical import TwoMassParameters, two_mass_from_tf, two_mass_tf
@@ -21,6 +22,7 @@ from windcontrol.ident.spectral import (
     welch_tf,
 )
 from windcontrol.ident.subspace import N4SID, select_order
+from windcontrol.ident.uncertainty import ParameterUncertainty, delta_method, indirect_uncertainty
 from windcontrol.ident.validation import (
     ResidualTest,
     aic,
@@ -39,5 +41,6 @@ __all__ = [
     "FrequencyResponseEstimate", "etfe", "welch_tf", "blackman_tukey", "coherence", "indirect_tf",
     "ContinuousModel", "to_continuous",
     "TwoMassParameters", "two_mass_from_tf", "two_mass_tf", "GreyBox",
+    "TwoMassLinearParams", "two_mass_linear_plant", "ParameterUncertainty", "delta_method", "indirect_uncertainty",
     "ResidualTest", "fit_percent", "compare", "residual_test", "aic", "fpe", "select_order_by",
 ]

@@ -145,7 +145,7 @@ def determinability_texts(idr: dict[str, Any]) -> list[tuple[str, str]]:
 
     ok = [r["parameter"] for r in g if rel(r) < 0.25 and r.get("truth_inside_ci95", False)]
     poor = [f"{r['parameter']} (relative std {rel(r):.2f})" for r in g if rel(r) >= 0.25]
-    corr = sorted({r["flag"].split("|corr| with ")[1].split(" =")[0] + "–" + r["parameter"]
+    corr = sorted({"–".join(sorted((r["flag"].split("|corr| with ")[1].split(" =")[0], r["parameter"])))
                    for r in g if "|corr|" in r["flag"]})
     ind_poor = [f"{r['parameter']} ({r['flag']})" for r in idr.get("indirect_rows", []) if r["flag"]]
     gc = idr["gamma_recheck"]
@@ -159,9 +159,12 @@ def determinability_texts(idr: dict[str, Any]) -> list[tuple[str, str]]:
                 f"N m s/rad "
                 f"(relative std {gc['rel_std']:.2f}, truth {'inside' if gc['truth_inside_ci95'] else 'OUTSIDE'} the "
                 f"95 % interval) — " + ("determinable with the slower excitation." if det else
-                "still not determinable to 25 %: as Novak found, the aerodynamic damping from this experiment is of "
-                "limited use (it sits at the very low frequencies that the closed speed loop and the wind "
-                "disturbance dominate)."))
+                ("precise but not trustworthy: the truth lies outside its interval, so the low-frequency part of "
+                 "the record (closed speed loop, wind disturbance, non-linear aerodynamics) biases it beyond its "
+                 "std." if gc["rel_std"] < 0.25 else
+                 "still not determinable to 25 %: as Novak found, the aerodynamic damping from this experiment "
+                 "is of limited use (it sits at the very low frequencies that the closed speed loop and the wind "
+                 "disturbance dominate).")))
     return [("h", "What this identification can and cannot determine"),
             ("t", "Can: " + (", ".join(ok) or "none") + " — each with a relative std below 25 % and the simulated "
                   "truth inside its 95 % interval (grey box); strongly correlated (|ρ| > 0.95, flagged: their "

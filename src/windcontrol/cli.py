@@ -51,14 +51,39 @@ def turbines_cmd(as_json: Annotated[bool, typer.Option("--json", help="Print a J
 
 @app.command("turbine")
 def turbine_cmd(
-    name_or_path: Annotated[str, typer.Argument(help="Shipped turbine name or path to a TOML file.")],
+    name_or_path: Annotated[str, typer.Argument(help="Shipped turbine name, a TOML file, an OpenFAST .fst deck, or "
+                                                     "'import' (then the deck as the next argument).")],
+    deck: Annotated[Path | None, typer.Argument(help="With 'import': the OpenFAST .fst deck.")] = None,
     variant: Annotated[str | None, typer.Option(help="Variant in the file (e.g. 'a-priori').")] = None,
+    cp: Annotated[Path | None, typer.Option("--cp", help="ROSCO Cp_Ct_Cq file (default: DISCON.IN's "
+                                                        "PerfFileName).")] = None,
+    discon: Annotated[Path | None, typer.Option("--discon", help="ROSCO DISCON.IN (default: ServoDyn's "
+                                                                "DLL_InFile).")] = None,
+    out: Annotated[Path | None, typer.Option(help="With 'import': the NAME.toml to write.")] = None,
+    allow_floating: Annotated[bool, typer.Option("--allow-floating", help="Import a floating deck's rotor, drive "
+                                                 "train and fixed-base tower (noted in 'assumed').")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
 ) -> None:
-    """Show one turbine: geometry, cp maximum, region-2 gain and drive-train modes (γ = 0, converter)."""
+    """Show one turbine: geometry, cp maximum, region-2 gain and drive-train modes (γ = 0, converter).
+
+    `windcontrol turbine import PATH.fst --out NAME.toml` writes a turbine file from an OpenFAST deck (units and
+    provenance comments); `windcontrol turbine PATH.fst --json` shows a deck directly.
+    """
+    from windcontrol import openfast_cli
     from windcontrol.models.turbine import load_turbine
 
-    s = load_turbine(name_or_path, variant=variant).summary()
+    if name_or_path == "import":
+        if deck is None:
+            from windcontrol.errors import ConfigError
+
+            raise ConfigError("turbine import: expected the OpenFAST .fst deck after 'import', found none")
+        written = openfast_cli.import_turbine(deck, out, cp=cp, discon=discon, allow_floating=allow_floating)
+        console.print(f"Turbine file: [bold]{written}[/bold]")
+        return
+    if openfast_cli.is_deck(name_or_path):
+        s = openfast_cli.deck_summary(name_or_path, cp=cp, discon=discon, allow_floating=allow_floating)
+    else:
+        s = load_turbine(name_or_path, variant=variant).summary()
     if as_json:
         _print_json(s)
         return
@@ -114,7 +139,7 @@ def _run_novak(out: Path, quick: bool, seed: int) -> None:
     console.print(f"Report: [bold]{result.report_path}[/bold]")
 
 
-STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive")
+STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive", "full-range", "rosco")
 
 
 @app.command("study")
@@ -154,12 +179,23 @@ def study_cmd(
             settings = (emulator_validation.ValidationSettings.quick(seed) if quick
                         else emulator_validation.ValidationSettings(seed=seed))
             result = emulator_validation.run(settings, out, progress=on_stage)
+        elif name == "rosco":
+            from windcontrol.studies import rosco_study
+
+            settings = rosco_study.RoscoSettings.quick(seed) if quick else rosco_study.RoscoSettings(seed=seed)
+            result = rosco_study.run(settings, out, progress=on_stage)
         elif name == "predictive":
             from windcontrol.studies import predictive_study
 
             settings = (predictive_study.PredictiveSettings.quick(seed) if quick
                         else predictive_study.PredictiveSettings(seed=seed))
             result = predictive_study.run(settings, out, progress=on_stage)
+        elif name == "full-range":
+            from windcontrol.studies import full_range
+
+            settings = (full_range.FullRangeSettings.quick(seed) if quick
+                        else full_range.FullRangeSettings(seed=seed))
+            result = full_range.run(settings, out, progress=on_stage)
         else:
             from windcontrol.studies import crane
 
@@ -190,18 +226,27 @@ def identify_cmd(
     = "torque_wind:first_order",
     input_scale_unknown: Annotated[bool, typer.Option("--input-scale-unknown", help="greybox: the input column "
                                                       "is in an unknown (normalised) scale.")] = False,
+    from_openfast: Annotated[bool, typer.Option("--from-openfast", help="DATA is an OpenFAST .out/.outb; --input/"
+                                                "--output are its channels (GenTq, GenSpeed) or glossary names, "
+                                                "in SI.")] = False,
 ) -> None:
     """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures.
     ``--model greybox`` fits the physical two-mass parameters instead (estimates ± std, 95 % intervals,
     correlations, flags)."""
     from windcontrol.ident.cli_support import identify_from_file
 
+    _output_files(("--report", report))
     if model.strip().lower() == "greybox":
         _identify_greybox(data, input, output, dt, time, turbine, variant, free, noise, disturbance,
                           not input_scale_unknown, as_json)
         return
-    res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop,
-                             report=report)
+    if from_openfast:
+        from windcontrol.openfast_cli import identify_from_openfast
+
+        res = identify_from_openfast(data, input, output, model=model, closed_loop=closed_loop, report=report)
+    else:
+        res = identify_from_file(data, input, output, dt=dt, time=time, model=model, closed_loop=closed_loop,
+                                 report=report)
     if as_json:
         _print_json(res)
         return
@@ -215,6 +260,29 @@ def identify_cmd(
     console.print(f"fit (simulation) {res['fit_percent']:.1f} %, one-step {res['fit_percent_1step']:.1f} %, "
                   f"AIC {res['aic']:.4g}; residuals white: {res['residuals_white']}, independent of the input: "
                   f"{res['residuals_independent_of_input']}")
+
+
+MEAN_WIND_MAX = 70.0
+"""Largest mean wind [m/s] a run accepts: 1.4 V_ref of IEC class I (V_ref = 50 m/s), the 50-year extreme 3-s gust
+V_e50 of IEC 61400-1; no mean wind reaches it. Between cut-out and this bound the supervisor shuts the turbine down."""
+
+
+def check_mean_wind(mean: float, field_name: str) -> None:
+    """Refuse a mean wind outside [0, 70] m/s (see ``MEAN_WIND_MAX``), or not finite."""
+    from windcontrol.errors import ConfigError
+
+    if not (np.isfinite(mean) and 0.0 <= mean <= MEAN_WIND_MAX):
+        raise ConfigError(f"{field_name}: expected a mean wind speed within 0-{MEAN_WIND_MAX:g} m/s (the IEC class I "
+                          f"50-year extreme gust), found {mean:g} m/s")
+
+
+def _output_files(*options: tuple[str, Path | None]) -> None:
+    """Check each (option, path) given names a writable file (folders created), before anything runs."""
+    from windcontrol.report import writable_file
+
+    for name, path in options:
+        if path is not None:
+            writable_file(path, name)
 
 
 def _identify_greybox(data, input, output, dt, time, turbine, variant, free, noise, disturbance, scale_known,
@@ -264,7 +332,8 @@ def simulate_cmd(
     variant: Annotated[str | None, typer.Option(help="Variant in the turbine file.")] = None,
     wind: Annotated[str, typer.Option(help="Wind model: steady, step, ramp, ntm (IEC Kaimal turbulence), novak "
                                            "(first-order turbulence), eog, edc, ecd, ews, or file:PATH "
-                                           "(CSV/Parquet with time \\[s] and wind \\[m/s] columns).")] = "ntm",
+                                           "(CSV/Parquet with time \\[s] and wind \\[m/s] columns; a TurbSim .bts: "
+                                           "its rotor-effective wind; an InflowWind .wnd/.hh).")] = "ntm",
     mean: Annotated[float, typer.Option(help="Mean hub-height wind speed \\[m/s].")] = 12.0,
     turbulence_class: Annotated[str, typer.Option("--class", help="IEC turbulence category A+, A, B or C "
                                                                   "(NTM intensity; also sizes the EOG).")] = "B",
@@ -284,6 +353,12 @@ def simulate_cmd(
     omega_n: Annotated[float, typer.Option(help="Pitch-loop natural frequency of the baseline controller "
                                                 "\\[rad/s].")] = 0.6,
     zeta: Annotated[float, typer.Option(help="Pitch-loop damping ratio of the baseline controller \\[-].")] = 0.7,
+    controller: Annotated[str, typer.Option(help="baseline, rosco (ROSCO's installed libdiscon with its DISCON.IN "
+                                                 "for the turbine) or discon:PATH (a Bladed-style DISCON library; "
+                                                 "needs --discon-in). DISCON controllers run in the stepping "
+                                                 "driver, one seed per command.")] = "baseline",
+    discon_in: Annotated[Path | None, typer.Option(help="Parameter file (DISCON.IN) of --controller discon:PATH "
+                                                        "(or another one for rosco).")] = None,
     speed_noise: Annotated[float, typer.Option(help="White noise on the measured generator speed (low-speed "
                                                     "side) \\[rad/s].")] = 0.0,
     tach_pulses: Annotated[int, typer.Option(help="Pulse tachometer on the generator speed: pulses per "
@@ -294,8 +369,12 @@ def simulate_cmd(
     = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object of summary statistics in SI "
                                                          "units instead of the table.")] = False,
+    supervisor: Annotated[bool, typer.Option(help="Run the baseline under the supervisor: normal shutdown above "
+                                                  "cut-out and below cut-in (with hysteresis for the restart), "
+                                                  "emergency shutdown on overspeed, acceleration, vibration.")]
+    = True,
 ) -> None:
-    """Closed-loop simulation of a turbine (full 8-state plant) with the baseline controller.
+    """Closed-loop simulation of a turbine (full 8-state plant) with the baseline controller or a DISCON library.
 
     Summary statistics in SI units (--json): power_mean \\[W], rotor_speed_mean/max/std \\[rad/s], tsr_mean \\[-],
     gen_torque_std \\[N m], pitch_mean \\[rad], duration \\[s].
@@ -312,19 +391,42 @@ def simulate_cmd(
         raise ConfigError(f"--seed: expected a non-negative integer, found {seed}")
     if tach_pulses < 0:
         raise ConfigError(f"--tach-pulses: expected a non-negative number of pulses, found {tach_pulses}")
+    check_mean_wind(mean, "--mean")
+    _output_files(("--out", out), ("--plot", plot))  # before the run, not after it
     t = load_turbine(turbine, variant=variant)
     plant = t.plant("full")
-    ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
+    if controller == "baseline":
+        ctrl = baseline_controller(t, dt=dt_ctrl, settings=BaselineSettings(omega_n=omega_n, zeta=zeta))
+        if supervisor:
+            from windcontrol.control.supervisor import SupervisorSettings, supervised
+
+            ctrl = supervised(ctrl, SupervisorSettings.for_turbine(t))
+    else:
+        from windcontrol.control.discon import discon_from_spec
+
+        ctrl = discon_from_spec(controller, discon_in, t, dt_ctrl)
+        if seeds > 1:
+            raise ConfigError(f"--seeds: expected 1 with --controller {controller} (the stepping driver runs one "
+                              f"seed per command), found {seeds}")
     sensor = pulse_tachometer(tach_pulses, dt_ctrl, noise_std=speed_noise) if tach_pulses else Sensor(speed_noise)
     seed_list = [seed + i for i in range(seeds)]
-    winds = [wind_from_spec(wind, mean, duration, dt, s, turbulence_class, turbine_class=turbine_class,
-                            rotor_diameter=2.0 * t.radius, hub_height=t.hub_height, t_event=t_event, delta=delta)
+    from windcontrol.io.openfast import wind_from_openfast_file
+
+    of_wind = wind_from_openfast_file(wind, duration, t.radius, t.hub_height, dt=dt)  # .bts/.wnd/.hh, else None
+    winds = [of_wind or wind_from_spec(wind, mean, duration, dt, s, turbulence_class, turbine_class=turbine_class,
+                                       rotor_diameter=2.0 * t.radius, hub_height=t.hub_height, t_event=t_event,
+                                       delta=delta)
              for s in seed_list]
     meta = {"wind": wind, "wind_mean_setting": mean, "turbulence_class": turbulence_class,
             "turbine_class": turbine_class, "wind_seeds": seed_list, "turbine_file": str(t.source)}
     kw = dict(duration=duration, dt_plant=dt, sensors={"omega_g": sensor}, actuators=ActuatorLimits.for_turbine(t),
               decimation=decimation, metadata=meta)
-    if seeds == 1:
+    if controller != "baseline":
+        from windcontrol.sim import simulate_stepping
+
+        with err_console.status(f"simulating {duration:g} s of {t.name} with {ctrl.description} …"):
+            res = simulate_stepping(plant, ctrl, winds[0], seed=seed, **kw)
+    elif seeds == 1:
         with err_console.status(f"simulating {duration:g} s of {t.name} (compiling on first use) …"):
             res = simulate(plant, ctrl, winds[0], seed=seed, **kw)
     else:
@@ -337,6 +439,11 @@ def simulate_cmd(
                                  chunk_size=min(seeds, 16), progress=lambda done, total: prog.update(task,
                                                                                                     completed=done),
                                  **kw)
+    supervisor = supervisor and controller == "baseline"  # a DISCON library runs its own supervision
+    if supervisor:
+        from windcontrol.control.supervisor import annotate_supervisor
+
+        res = annotate_supervisor(ctrl, res, approximate=True)
     if out is not None:
         res.to_parquet(out)
     if plot is not None:
@@ -346,6 +453,8 @@ def simulate_cmd(
     summ = res.summary()
     if as_json:
         obj = {**summ, "turbine": t.name, "wind": wind, "seeds": seed_list, "out": str(out) if out else None}
+        if supervisor:
+            obj["supervisor"] = res.metadata["supervisor"]
         if seeds > 1:
             obj["per_seed"] = [res.scenario(i).summary() for i in range(seeds)]
         _print_json(obj)
@@ -358,8 +467,21 @@ def simulate_cmd(
     for key, label, k, unit in _SUMMARY_ROWS:
         table.add_row(label, f"{summ[key] * k:.4g}", unit)
     console.print(table)
+    if supervisor:
+        _print_supervisor(res.metadata["supervisor"])
     if out is not None:
         console.print(f"Signals: [bold]{out}[/bold]")
+
+
+def _print_supervisor(meta: dict) -> None:
+    """One line per supervisor transition (of the first scenario of a batch) and the final mode."""
+    trans = meta["transitions"]
+    first = trans[0] if trans and isinstance(trans[0], list) else trans
+    final = meta["final_mode"] if isinstance(meta["final_mode"], str) else meta["final_mode"][0]
+    for x in first:
+        console.print(f"supervisor: {x['from']} → {x['to']} at {x['time']:.1f} s ({x['cause']})", markup=False)
+    console.print(f"supervisor: final mode {final}"
+                  + ("" if meta["exact"] else " (replayed at the log interval)"), markup=False)
 
 
 
@@ -435,8 +557,10 @@ def campaign_run_cmd(
     )
 
     from windcontrol.campaign import load_campaign, run_plan
+    from windcontrol.report import writable_folder
 
     camp, text = load_campaign(file)  # validated before any cluster starts
+    writable_folder(out, "--out")  # so is the result folder (created), before any worker starts
     executor, close = _campaign_executor(out, scheduler, local_cluster, workers)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -470,31 +594,46 @@ def campaign_status_cmd(
     folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Cases and batches by status, sessions, failures, and a read-back check of every result file."""
+    """Cases and batches by status, sessions, failures, and an integrity check of the store: the catalogue against
+    the campaign, every result file against its SHA-256 and cases. Exit status 1 when it lists problems."""
     from windcontrol.campaign import CampaignStore
 
     store = CampaignStore.open(folder)
-    counts = store.counts()
-    batches = store.batches()
-    failed = [{"batch_id": b.batch_id, "error": b.error} for b in batches if b.status == "failed"]
+    st = store.status()
+    counts = st["cases"]
+    failed = [{"batch_id": b.batch_id, "error": b.error} for b in store.batches() if b.status == "failed"]
     problems = store.verify()
-    obj = {"campaign": store.campaign.name, "cases": counts,
-           "batches": {s: sum(b.status == s for b in batches) for s in ("pending", "running", "done", "failed")},
-           "sessions": store.sessions(), "failed": failed, "problems": problems}
+    obj = {"campaign": store.campaign.name, "cases": counts, "batches": st["batches"],
+           "stale_running": st["stale_running"], "sessions": store.sessions(), "failed": failed,
+           "problems": problems}
     if as_json:
         _print_json(obj)
-        return
+    else:
+        _print_status(store, folder, obj)
+    if problems:
+        raise typer.Exit(1)
+
+
+def _print_status(store, folder: Path, obj: dict) -> None:
+    counts = obj["cases"]
     table = Table(title=f"campaign {store.campaign.name} · {folder}")
     for col in ("status", "cases", "batches"):
         table.add_column(col, justify="right")
     for s in ("done", "pending", "running", "failed"):
         table.add_row(s, str(counts[s]), str(obj["batches"][s]))
-    table.add_row("total", str(counts["total"]), str(len(batches)))
+    table.add_row("total", str(counts["total"]), str(sum(obj["batches"].values())))
     console.print(table)
-    console.print(f"{len(obj['sessions'])} session(s): " + "; ".join(s["executor"] for s in obj["sessions"]))
-    for f in failed:
-        console.print(f"batch {f['batch_id']} failed: {f['error']}", markup=False, highlight=False)
-    console.print("files: all read back" if not problems else "files: " + "; ".join(problems), markup=False)
+    plain = dict(markup=False, highlight=False, emoji=False, soft_wrap=True)
+    console.print(f"{len(obj['sessions'])} session(s): " + "; ".join(s["executor"] for s in obj["sessions"]), **plain)
+    if obj["stale_running"]:
+        console.print(f"{obj['stale_running']} batch(es) left running by a runner that is gone: counted pending "
+                      "(run the campaign again to resume)", **plain)
+    for f in obj["failed"]:
+        console.print(f"batch {f['batch_id']} failed: {f['error']}", **plain)
+    if not obj["problems"]:
+        console.print("files: all read back, checksums and catalogue verified", **plain)
+    for p in obj["problems"]:
+        console.print(f"problem: {p}", **plain)
 
 
 @campaign_app.command("report")
@@ -530,6 +669,10 @@ def rig_cmd(
     load: Annotated[float, typer.Option(help="Initial load per phase \\[ohm], one of the load bank.")] = 2.0,
     turbine: Annotated[str, typer.Option(help="Turbine whose rig inertia and generator are simulated.")]
     = "small300w",
+    watch_fd: Annotated[int | None, typer.Option(hidden=True, help="Pipe from the parent: stop at its end.")]
+    = None,
+    parent_pid: Annotated[int | None, typer.Option(hidden=True, help="Stop when this parent process dies.")]
+    = None,
 ) -> None:
     """The virtual rig: DC motor + Mentor II drive + 300 W PMSG + load bank + two SCPI meters on ptys."""
     from windcontrol.emulator.rig import RigParams, serve_virtual_rig, with_load
@@ -545,7 +688,7 @@ def rig_cmd(
             console.print(f"{role}: {names[role]}")
         sys.stdout.flush()
 
-    serve_virtual_rig(params, port_file, seed=seed, on_ready=ready)
+    serve_virtual_rig(params, port_file, seed=seed, on_ready=ready, watch_fd=watch_fd, parent_pid=parent_pid)
 
 
 @app.command("emulate")
@@ -578,11 +721,15 @@ def emulate_cmd(
 
     if not 1.0 <= rate <= 1000.0:
         raise ConfigError(f"--rate: expected 1–1000 Hz, found {rate:g}")
+    if not (wind >= 0.0 and wind < float("inf")):  # the upper bound (cut-out) once the turbine is read
+        raise ConfigError(f"--wind: expected a wind speed ≥ 0 m/s, found {wind:g}")
     cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation,
                          io_timeout=io_timeout, kp=kp, ki=ki)
 
     def ready(info: dict) -> None:
-        console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}")
+        rig_info = f"  rig pid {info['rig_pid']} control {info['ports']['control']}" if info.get("rig_pid") else ""
+        console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}"
+                      + rig_info, markup=False, highlight=False, soft_wrap=True)
         sys.stdout.flush()
 
     run_emulate(turbine, rig, http, config=cfg, log_path=log, token=token, seed=seed, on_ready=ready,
@@ -601,6 +748,20 @@ def estop_cmd(
     sample = send_estop(http, token, timeout)
     console.print(f"e-stop latched: {sample.get('trip_message') or sample.get('trip_cause')}", markup=False,
                   highlight=False)
+
+
+@app.command("reset")
+def reset_cmd(
+    http: Annotated[str, typer.Option(help="Dashboard HOST:PORT of the running emulator.")] = "127.0.0.1:8050",
+    token: Annotated[str | None, typer.Option(help="The dashboard's token, if it has one.")] = None,
+    timeout: Annotated[float, typer.Option(help="Deadline for the loop to report the trip cleared \\[s].")] = 5.0,
+) -> None:
+    """Clear a latched trip of a running `windcontrol emulate` through its dashboard (refused while the cause
+    persists; the loop then stays tripped and the reason is printed)."""
+    from windcontrol.emulator.session import send_reset
+
+    sample = send_reset(http, token, timeout)
+    console.print(f"trip cleared: wind {sample.get('wind')} m/s", markup=False, highlight=False)
 
 
 @app.command("tune-compensation")
@@ -677,12 +838,16 @@ def tune_cmd(
     omega_n: Annotated[float, typer.Option(help="Pitch-loop natural frequency \\[rad/s].")] = 0.6,
     zeta: Annotated[float, typer.Option(help="Pitch-loop damping ratio \\[-].")] = 0.7,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
+    discon_out: Annotated[Path | None, typer.Option(help="Also write the baseline controller's tuning as a ROSCO "
+                                                         "2.10 DISCON.IN here (its Cp_Ct_Cq file beside it).")]
+    = None,
 ) -> None:
     """Operating schedule (trim across winds) and pole-placement pitch gains.
 
     JSON (SI): cp_max, tsr_opt, k_opt_lss, k_opt_hss \\[N m s²/rad²], rated_torque_lss/hss \\[N m], wind_rated \\[m/s],
     operating (wind, omega_r, pitch, torque_gen, power, region), pitch_schedule of {wind \\[m/s], pitch \\[rad],
-    kp \\[s], ki \\[-]}.
+    kp \\[s], ki \\[-]}, aero_sensitivities of {wind, region, dQ_dpitch \\[N m/rad], dQ_dwind \\[N m s/m],
+    dQ_domega \\[N m s/rad]} (aerodynamic torque, low-speed side, at each trim).
     """
     from windcontrol.control.pitch import pole_placement_pi
     from windcontrol.linear.operating import operating_schedule
@@ -694,7 +859,17 @@ def tune_cmd(
     obj = {"turbine": t.name, "cp_max": s.cp_max, "tsr_opt": s.tsr_opt, "k_opt_lss": s.k_opt, "k_opt_hss": s.k_opt_hss,
            "gearbox_ratio": s.gearbox_ratio, "rated_torque_lss": s.rated_torque, "rated_torque_hss": s.rated_torque_hss,
            "wind_rated": s.wind_rated, "omega_n": omega_n, "zeta": zeta, "operating": s.to_records(),
-           "pitch_schedule": [{k: r[k] for k in ("wind", "pitch", "kp", "ki")} for r in g.to_records()]}
+           "pitch_schedule": [{k: r[k] for k in ("wind", "pitch", "kp", "ki")} for r in g.to_records()],
+           "aero_sensitivities": [{"wind": float(s.wind[i]), "region": s.region[i],
+                                   "dQ_dpitch": float(s.dqa_dpitch[i]), "dQ_dwind": float(s.dqa_dwind[i]),
+                                   "dQ_domega": float(s.dqa_domega[i])} for i in range(len(s))]}
+    if discon_out is not None:
+        from windcontrol.control.baseline import BaselineSettings, baseline_controller
+        from windcontrol.io.discon_out import write_discon_in
+
+        ex = write_discon_in(t, baseline_controller(t, dt=0.01, settings=BaselineSettings(omega_n=omega_n, zeta=zeta)),
+                             discon_out)
+        obj["discon_out"] = {"path": str(ex.path), "perf_file": str(ex.perf_path), "fields": ex.fields}
     if as_json:
         _print_json(obj)
         return
@@ -715,6 +890,8 @@ def tune_cmd(
                       f"{r['pitch'] * 180 / 3.141592653589793:.2f}", f"{r['torque_gen'] / 1e3:.1f}",
                       f"{r['power'] / 1e3:.0f}", f"{float(kp):.4g}", f"{float(ki):.4g}")
     console.print(table)
+    if discon_out is not None:
+        console.print(f"DISCON.IN (ROSCO 2.10): [bold]{discon_out}[/bold] with {obj['discon_out']['perf_file']}")
 
 
 @app.command("loads")
@@ -731,13 +908,46 @@ def loads_cmd(
     gains: Annotated[Path | None, typer.Option(help="JSON gain table for pid-opt (list of {wind, kp, ki, kd}); "
                                                     "default: a quick optimisation at 14, 18, 22 m/s.")] = None,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of DELs and power per wind.")] = None,
+    openfast_outputs: Annotated[Path | None, typer.Option("--openfast-outputs", help="Folder of OpenFAST .out/.outb "
+                                                          "runs: their statistics, DELs and AEP (no simulation).")]
+    = None,
+    channels: Annotated[str, typer.Option("--channels", help="With --openfast-outputs: comma list of channels "
+                                                             "(glossary or OpenFAST names).")]
+    = "tower_base_my,blade_root_my,torque_shaft",
+    m: Annotated[str, typer.Option("--m", help="With --openfast-outputs: comma list of S-N slopes \\[-].")] = "4,10",
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
 ) -> None:
-    """Load sweep: DELs (m = 3, 4, 10, per 600 s) and extremes per wind, lifetime DELs and AEP."""
+    """Load sweep: DELs (m = 3, 4, 10, per 600 s) and extremes per wind, lifetime DELs and AEP.
+
+    With --openfast-outputs DIR: the same DEL definition (rainflow, N_eq = 1 Hz x duration) over OpenFAST runs.
+    """
     from windcontrol.errors import ConfigError
+
+    if openfast_outputs is not None:
+        from windcontrol.analysis.openfast_loads import openfast_loads
+
+        try:
+            slopes = [float(x) for x in m.split(",") if x.strip()]
+        except ValueError:
+            raise ConfigError(f"--m: expected a comma list of S-N slopes, found {m!r}") from None
+        res_of = openfast_loads(openfast_outputs, [c.strip() for c in channels.split(",") if c.strip()], slopes,
+                                v_mean=v_mean, k=k)
+        if as_json:
+            _print_json(res_of)
+            return
+        table = Table(title=f"{openfast_outputs} · DEL per run (N_eq = 1 Hz x duration)")
+        keys = list(res_of["runs"][0]["DEL"])
+        for col in ("run", "wind [m/s]", *keys):
+            table.add_column(col, justify="right")
+        for r in res_of["runs"]:
+            table.add_row(r["file"], f"{r['wind_mean']:.2f}", *(f"{r['DEL'][key]:.4g}" for key in keys))
+        console.print(table)
+        console.print(f"AEP over the runs' winds: {res_of['aep_J'] / 3.6e9:.1f} MWh")
+        return
     from windcontrol.models.turbine import load_turbine
     from windcontrol.studies.loads import LoadSweepSettings, load_sweep
 
+    _output_files(("--plot", plot))
     t = load_turbine(turbine)
     wl = _parse_winds(winds)
     settings = LoadSweepSettings(winds=tuple(wl), seeds=seeds, duration=duration, lead_in=lead_in, v_mean=v_mean, k=k)
@@ -798,13 +1008,37 @@ def loads_cmd(
                   f"{res.lifetime['DEL_blade_root_m10'] / 1e3:.0f} kN m; batch {res.seconds:.1f} s")
 
 
-def main() -> None:
-    """Console-script entry point: library errors become one line on stderr and exit status 2."""
+def error_line(exc: BaseException | str) -> str:
+    """The one stderr line of an error: ``error: <message>`` with line breaks folded, printed verbatim (no rich
+    markup, emoji codes or highlighting: ``4:cat:2`` stays ``4:cat:2``)."""
+    return "error: " + " ".join(str(exc).split("\n")).strip() + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: library errors become one line on stderr and exit status 2.
+
+    ``argv`` (default ``sys.argv[1:]``) lets tests run the real entry point in-process.
+    """
+    try:  # typer >= 0.22 vendors click as typer._click; older ones use click itself
+        from typer._click import exceptions as cx
+    except ImportError:
+        from click import exceptions as cx
+
     try:
-        app(standalone_mode=True)
+        rc = app(args=argv, prog_name="windcontrol", standalone_mode=False)
+    except cx.NoArgsIsHelpError as exc:  # `windcontrol`, `windcontrol campaign`: typer printed the help already
+        sys.exit(exc.exit_code)
+    except cx.ClickException as exc:  # a usage error (bad option value, unknown command): one line too
+        sys.stderr.write(error_line(exc.format_message()))
+        sys.exit(exc.exit_code)
+    except typer.Abort:
+        sys.stderr.write("error: aborted\n")
+        sys.exit(130)
     except WindControlError as exc:
-        err_console.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        sys.stderr.write(error_line(exc))
+        sys.stderr.flush()
         sys.exit(2)
+    sys.exit(rc if isinstance(rc, int) else 0)
 
 
 if __name__ == "__main__":

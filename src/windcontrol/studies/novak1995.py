@@ -123,11 +123,12 @@ class NovakResult:
     nonlinear: list[dict[str, Any]] = field(default_factory=list)
     runaway: dict[str, Any] = field(default_factory=dict)
     findings: list[dict[str, Any]] = field(default_factory=list)
+    margins: dict[str, Any] = field(default_factory=dict)
     report_path: Path | None = None
 
     def to_json(self) -> dict[str, Any]:
         d = {k: getattr(self, k) for k in ("findings", "identification", "coupling", "linear", "step", "nonlinear",
-                                           "runaway")}
+                                           "runaway", "margins")}
         d["settings"] = asdict(self.settings)
         return d
 
@@ -285,9 +286,10 @@ def run(settings: NovakSettings, out: str | Path, progress: Callable[[str], None
     done(STAGES[4])
     result.runaway = novak_nonlinear.runaway_study(turbine, model, settings)
     done(STAGES[5])
-    from windcontrol.studies.novak_findings import novak_findings
+    from windcontrol.studies.novak_findings import margins_findings, margins_study, novak_findings
 
-    result.findings = novak_findings(result)
+    result.margins = margins_study(model, max(settings.nl_alphas))
+    result.findings = novak_findings(result) + margins_findings(result.margins)
     (out / "results.json").write_text(json.dumps(result.to_json(), default=float, indent=1))
     result.report_path = novak_report.write_report(result, model, out)
     done(STAGES[6])

@@ -11,7 +11,7 @@ import numpy as np
 
 from windcontrol.studies.findings import NOT_ATTEMPTED, finding
 
-__all__ = ["novak_findings", "loss_at"]
+__all__ = ["novak_findings", "loss_at", "margins_study", "margins_findings"]
 
 SRC = "Novak 1995"
 
@@ -170,7 +170,52 @@ def novak_findings(res: Any) -> list[dict[str, Any]]:
                         f"{SRC}, Fig. 14", "rotor speed at the end without / minimum with the limit [rad/s]",
                         f"{r['without limit']['omega_r_end']:.2f} / {r['with limit']['omega_r_min']:.2f}",
                         "< 0.2 ω0 without; > 0.95 ω_min with", ok, "" if ok else "the run-away pattern differs"))
-    rows.append(finding("TS with its filter placed inside the loop, stability margins and LTR comparison",
-                        f"{SRC}, TS/LQG discussion", "margins, LTR recovery", "not computed", "—", NOT_ATTEMPTED,
-                        "not implemented in this study yet (issue 24 item 3)"))
+    rows.append(finding("TS with its filter placed inside the tracking loop (the filter-placement result)",
+                        f"{SRC}, TS discussion", "TS power loss / torque std with the filter inside vs outside",
+                        "not computed", "—", NOT_ATTEMPTED, "only the outside placement is simulated yet"))
     return rows
+
+
+def margins_study(model: Any, alpha: float, ltr_q2: tuple[float, ...] = (1e-2, 1.0, 1e2)) -> dict[str, Any]:
+    """Stability margins at the plant input (loop broken at Q̄E) of LQ (state feedback), LQG and LQG with loop
+    transfer recovery (process noise + q² B Bᵀ in the Kalman design) at penalty ``alpha`` [-]: gain margin
+    [-], phase margin [deg] and the stability margin (smallest distance of the loop gain to −1) [-]."""
+    import control
+
+    from windcontrol.studies import novak_model as nm
+
+    A, B, C = model.A, model.B, model.C
+    Lg = nm.lq_gain(model, alpha)
+
+    def margins(sys) -> dict[str, float]:
+        gm, pm, sm, _, wgc, _ = control.stability_margins(sys)
+        return {"gain_margin": float(gm), "phase_margin_deg": float(pm), "stability_margin": float(sm),
+                "crossover_rad_s": float(wgc)}
+
+    out = {"alpha": alpha, "LQ": margins(control.ss(A, B, Lg, 0))}
+    for q2 in (0.0, *ltr_q2):
+        c = nm.lqg_controller(model, alpha, ltr_q2=q2)
+        ctrl = control.ss(c.Ac, c.Bc, -c.Cc, 0)  # ū = Cc x_c is positive feedback: loop gain −C(s)P(s)
+        out["LQG" if q2 == 0 else f"LQG+LTR q²={q2:g}"] = margins(control.series(control.ss(A, B, C, 0), ctrl))
+    return out
+
+
+def margins_findings(m: dict[str, Any]) -> list[dict[str, Any]]:
+    """LQ's guaranteed margins, LQG's loss of them and the LTR recovery as findings rows."""
+    lq, lqg = m["LQ"], m["LQG"]
+    ltr = [v for k, v in m.items() if k.startswith("LQG+LTR")]
+    lq_ok = lq["phase_margin_deg"] >= 60 - 1e-6
+    worse = lqg["stability_margin"] < lq["stability_margin"]
+    rec = bool(ltr) and ltr[-1]["stability_margin"] > lqg["stability_margin"]
+    fmt = lambda v: f"PM {v['phase_margin_deg']:.0f}°, s.m. {v['stability_margin']:.2f}"  # noqa: E731
+    return [
+        finding("LQ state feedback has the guaranteed margins (phase margin ≥ 60°)", f"{SRC}, LQG/LTR discussion",
+                f"LQ loop at the plant input, α = {m['alpha']:g}", fmt(lq), "phase margin ≥ 60°", lq_ok,
+                "" if lq_ok else "phase margin below 60°"),
+        finding("LQG loses LQ's robustness; loop transfer recovery brings it back", f"{SRC}, LQG/LTR discussion",
+                "stability margin min|1 + L(jω)| [-]",
+                f"LQ {lq['stability_margin']:.2f}, LQG {lqg['stability_margin']:.2f}, LTR "
+                + ", ".join(f"{v['stability_margin']:.2f}" for v in ltr), "LQG < LQ and LTR (largest q²) > LQG",
+                worse and rec, "" if worse and rec else
+                ("LQG keeps LQ's margin here" if not worse else "LTR does not improve the margin")),
+    ]

@@ -73,6 +73,13 @@ def write_report(result: Any, model: nm.NormalizedModel, out: Path) -> Path:
         + (": below zero, i.e. the generator runs as a motor for a moment (Novak: about −1.5 Q0)."
            if result.step["LQG"]["dip"] < -1 else ": the generator keeps generating at this step size."))
     rep.figure(figs["fig13_step"], "fig13_step", "Generator torque after a wind step.")
+    if getattr(result, "margins", None):
+        m = result.margins
+        rep.table([{"loop": k, **v} for k, v in m.items() if isinstance(v, dict)],
+                  caption=f"Stability margins at the plant input (loop broken at Q̄E), α = {m['alpha']:g}: LQ state "
+                          "feedback, LQG, and LQG with loop transfer recovery (q² B Bᵀ added to the Kalman design's "
+                          "process noise); stability margin = min over ω of |1 + L(jω)|",
+                  csv_name="margins.csv", float_format="{:.4g}")
     rep.heading("5. Non-linear study (six controllers, common random numbers)")
     rep.text(f"{s.nl_seeds} wind/noise realisation(s) of {s.nl_duration:g} s, first-order turbulence "
              f"(intensity {s.intensity}, Tw = {model.Tw:.1f} s), tachometer noise, non-linear cp curve, lower speed "

@@ -5,11 +5,16 @@ discretised by the exact zero-order hold (matrix exponential) and used as the pr
 
     x̂(t+1) = Ad x̂(t) + Bd u(t) + K (y(t) − Cd x̂(t) − Dd u(t)),    ε(t) = y(t) − Cd x̂(t) − Dd u(t)
 
-with the Kalman gain K free (``noise_model="kalman"``, innovations form: consistent in closed loop when
-the noise is process plus measurement noise) or K = 0 (``"none"``, output error). The prediction error is
+with the Kalman gain K free (``noise_model="kalman"``, innovations form on the plant's own states: consistent
+in closed loop when the noise is white process plus measurement noise), K = 0 (``"none"``, output error), or
+(``"disturbance"``) the plant augmented with coloured-disturbance states on named disturbance inputs and
+the stationary Kalman gain of that augmented model, whose time constants and intensities are estimated
+with the physical parameters (`windcontrol.ident.disturbance`): a coloured disturbance entering at the
+rotor is then not absorbed by the physical parameters. The prediction error is
 minimised by Levenberg–Marquardt with the exact Jacobian (forward-mode JAX through ``lax.scan``).
 Parameters are estimated relative to their initial values, the parameter covariance is
-``σ² (JᵀJ)⁻¹`` and every free parameter gets a standard deviation. With ``n_starts > 1`` the fit is
+``σ² (JᵀJ)⁻¹`` and every free parameter gets a standard deviation, a 95 % interval, its correlations and
+a flag when poorly determined (`windcontrol.ident.uncertainty`). With ``n_starts > 1`` the fit is
 repeated from seeded random initial guesses (log-normal spread ``start_spread``) and the report
 (``starts_``, ``sensitivity_``) shows how much the result depends on the initial guess.
 """

@@ -213,5 +213,6 @@ def test_cli_unknown_study_and_bad_output(tmp_path):
     assert r.returncode == 2
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1
-    assert ("study: expected one of ['novak1995', 'dtd-autotune', 'crane', 'emulator', 'predictive'], found "
-            "'nosuch'") in lines[0]
+    # the list grows as studies land (full-range, rosco after the 2026-12-22 merge): check its start and the end
+    assert ("study: expected one of ['novak1995', 'dtd-autotune', 'crane', 'emulator', 'predictive'"
+            in lines[0] and lines[0].endswith("found 'nosuch'"))

@@ -360,7 +360,7 @@ def simulate_cmd(
                                  chunk_size=min(seeds, 16), progress=lambda done, total: prog.update(task,
                                                                                                     completed=done),
                                  **kw)
-    if supervisor:
+    if supervisor and controller == "baseline":
         from windcontrol.control.supervisor import annotate_supervisor
 
         res = annotate_supervisor(ctrl, res, approximate=True)
@@ -373,7 +373,7 @@ def simulate_cmd(
     summ = res.summary()
     if as_json:
         obj = {**summ, "turbine": t.name, "wind": wind, "seeds": seed_list, "out": str(out) if out else None}
-        if supervisor:
+        if "supervisor" in res.metadata:
             obj["supervisor"] = res.metadata["supervisor"]
         if seeds > 1:
             obj["per_seed"] = [res.scenario(i).summary() for i in range(seeds)]
@@ -387,7 +387,7 @@ def simulate_cmd(
     for key, label, k, unit in _SUMMARY_ROWS:
         table.add_row(label, f"{summ[key] * k:.4g}", unit)
     console.print(table)
-    if supervisor:
+    if "supervisor" in res.metadata:
         _print_supervisor(res.metadata["supervisor"])
     if out is not None:
         console.print(f"Signals: [bold]{out}[/bold]")

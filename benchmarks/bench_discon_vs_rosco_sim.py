@@ -89,6 +89,35 @@ def _rigid_plant(turbine, table, J, gbox_eff):
     return Plant("nrel5mw/rigid-pitch", None, f, h, ("omega_r",), ("torque_gen_cmd", "pitch_cmd"), ("wind",), names)
 
 
+def _euler_replica(turbine, c, table, J: float, gbox_eff: float, time_grid, wind, rpm0: float):
+    """ROSCO's sim loop re-written with windcontrol's cp table and DisconController (forward Euler, the wind at the
+    end of each step, the previous pitch and torque): isolates the integrator from the interface."""
+    from windcontrol.models import aero
+
+    p = turbine.params
+    N, eta, dt = p.gearbox_ratio, p.gen_efficiency, time_grid[1] - time_grid[0]
+    n = time_grid.size
+    w, beta, q = np.full(n, rpm0 * np.pi / 30), np.zeros(n), np.zeros(n)   # q: LSS torque
+    s = c.init()
+    for i in range(1, n):
+        qa = float(aero.torque_aero(table, w[i - 1], wind[i], beta[i - 1], p.radius, p.rho))
+        w[i] = w[i - 1] + dt / J * (qa - q[i - 1] / gbox_eff)
+        y = np.array([w[i], w[i], beta[i - 1], q[i - 1], q[i - 1] * w[i] * eta, wind[i], 0.0])
+        s, cmd = c.step(None, s, y, time_grid[i])
+        q[i], beta[i] = cmd
+    c.finish(None, s)
+    return w, beta, q / N
+
+
+def _rms_rows(r, pairs, skip: int) -> dict:
+    out = {}
+    for name, ref, mine in pairs:
+        ref, mine = ref[skip:], mine[skip:]
+        rms = float(np.sqrt(np.mean((ref - mine) ** 2)))
+        out[name] = {"rms": rms, "rel_mean": rms / float(np.mean(np.abs(ref))), "rel_range": rms / float(np.ptp(ref))}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rosco-python", default="/tmp/venv-rosco/bin/python")
@@ -129,19 +158,22 @@ def main() -> None:
     wall = time.perf_counter() - t0
     # ROSCO's sample i holds the state after its step i (the controller called at t[i]); windcontrol logs the state
     # at t[k] and the command applied over [t[k], t[k+1]): compare ROSCO[i] with windcontrol's state at t[i]
-    out = {}
     pairs = (("rotor speed [rad/s]", r["rot_speed"][1:], res["omega_r"][1:]),
              ("pitch [rad]", r["pitch"][1:], res["pitch_cmd"][1:]),
              ("generator torque HSS [N m]", r["gen_torque"][1:], res["torque_gen_cmd"][1:] / t.gearbox_ratio))
-    for name, ref, mine in pairs:
-        rms = float(np.sqrt(np.mean((ref - mine) ** 2)))
-        out[name] = {"rms": rms, "rel_mean": rms / float(np.mean(np.abs(ref))), "rel_range": rms / float(np.ptp(ref))}
+    w_e, b_e, q_e = _euler_replica(t, c, table, float(r["J"]), float(r["gbox_eff"]) / 100.0, time_grid, wind, rpm0)
+    pairs_e = (("rotor speed [rad/s]", r["rot_speed"][1:], w_e[1:]), ("pitch [rad]", r["pitch"][1:], b_e[1:]),
+               ("generator torque HSS [N m]", r["gen_torque"][1:], q_e[1:]))
+    skip = int(round(60.0 / DT))
+    report = {"stepping RK4, all": _rms_rows(r, pairs, 0), "stepping RK4, after 60 s": _rms_rows(r, pairs, skip),
+              "Euler replica, all": _rms_rows(r, pairs_e, 0), "Euler replica, after 60 s": _rms_rows(r, pairs_e, skip)}
     print(f"load average {os.getloadavg()[0]:.1f}; {DURATION:g} s at dt {DT:g} s, Kaimal B {MEAN:g} m/s")
-    for k, v in out.items():
-        print(f"  {k}: RMS difference {v['rms']:.4g} ({v['rel_mean']:.2%} of the mean, {v['rel_range']:.2%} of "
-              "the range)")
+    for case, out in report.items():
+        for k, v in out.items():
+            print(f"  {case}: {k}: RMS difference {v['rms']:.4g} ({v['rel_mean']:.2%} of the mean, "
+                  f"{v['rel_range']:.2%} of the range)")
     print(f"  wall: ROSCO sim {float(r['wall']):.2f} s, windcontrol stepping (rigid, RK4) {wall:.2f} s")
-    print(json.dumps({"rms": out, "wall_rosco": float(r["wall"]), "wall_windcontrol": wall}))
+    print(json.dumps({"rms": report, "wall_rosco": float(r["wall"]), "wall_windcontrol": wall}))
 
 
 if __name__ == "__main__":

@@ -238,18 +238,23 @@ def _warm_up(s: ValidationSettings, turbine: Any) -> None:
 
 
 def _started_bench(s: ValidationSettings, turbine: Any, folder: Path) -> _Bench:
-    """Start the virtual rig (a process: its start-up is mostly imports) while this process warms up the models."""
+    """Start the virtual rig (a process: its start-up is mostly imports) while a worker thread warms up the models.
+
+    The rig is started from the calling thread, not the worker: the rig's parent-death signal (``PR_SET_PDEATHSIG``)
+    follows the *thread* that forked it, so a rig started by a pool thread was told its parent died as soon as that
+    thread ended, and stopped two seconds later (the study then failed on a dead control port).
+    """
     import concurrent.futures
 
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        fut = pool.submit(_Bench, s.turbine, s.seed, folder)
+        fut = pool.submit(_warm_up, s, turbine)
+        bench = _Bench(s.turbine, s.seed, folder)
         try:
-            _warm_up(s, turbine)
+            fut.result()
         except BaseException:
-            bench = fut.result()
             bench.__exit__(None, None, None)
             raise
-        return fut.result()
+        return bench
 
 
 def steady_point(samples: Sequence[dict], t_from: float, pole_pairs: int) -> dict[str, float]:

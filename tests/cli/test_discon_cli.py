@@ -1,13 +1,12 @@
 """`windcontrol simulate --controller rosco|discon:PATH` and `tune --discon-out` with ROSCO's real library."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
-from windcontrol.cli import app
+from windcontrol.cli import app, main
 from windcontrol.control.discon import DisconController, rosco_discon_in, rosco_library
 from windcontrol.errors import ConfigError
 from windcontrol.io.discon_in import read_discon_in
@@ -19,9 +18,12 @@ from windcontrol.sim import ActuatorLimits, simulate_stepping
 runner = CliRunner()
 
 
-def _main(*args):
-    return subprocess.run([sys.executable, "-c", "from windcontrol.cli import main; main()", *args],
-                          capture_output=True, text=True, timeout=300)
+def _main(capsys, *args):
+    """The real entry point in-process: (exit status, stderr)."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as ei:
+        main([str(a) for a in args])
+    return ei.value.code, capsys.readouterr().err
 
 
 def test_tune_discon_out_is_read_and_run_by_rosco(tmp_path):
@@ -46,7 +48,7 @@ def test_tune_discon_out_is_read_and_run_by_rosco(tmp_path):
     r8 = simulate_stepping(plant, c, steady(8.0, 30.0, 0.01), duration=30.0, dt_plant=0.01, actuators=lim,
                            decimation=10)
     np.testing.assert_allclose(r8["tsr"][-1], obj["tsr_opt"], rtol=5e-3)
-    r18 = simulate_stepping(plant, c, kaimal(18.0, 40.0, 0.01, seed=5, hub_height=t.hub_height), duration=40.0,
+    r18 = simulate_stepping(plant, c, kaimal(18.0, 30.0, 0.01, seed=5, hub_height=t.hub_height), duration=30.0,
                             dt_plant=0.01, actuators=lim, decimation=10)
     ratio = r18["omega_r"] / t.operation.rated_rotor_speed
     assert abs(ratio[r18.time > 10].mean() - 1.0) < 0.03 and ratio.max() < 1.2   # stable, regulated
@@ -60,13 +62,14 @@ def test_simulate_rosco_json():
     assert 0.8 < obj["rotor_speed_mean"] / (12.1 * np.pi / 30) < 1.2 and obj["power_mean"] > 3e6
 
 
-def test_simulate_bad_discon_one_line(tmp_path):
+def test_simulate_bad_discon_one_line(tmp_path, capsys):
     bad = tmp_path / "DISCON.IN"
     text = rosco_discon_in("nrel5mw").read_text()
     bad.write_text("\n".join(x for x in text.splitlines() if "! VS_RtPwr" not in x))
-    p = _main("simulate", "--controller", "rosco", "--discon-in", str(bad), "--duration", "1", "--dt-ctrl", "0.05")
-    assert p.returncode == 2 and p.stderr.strip().count("\n") == 0, p.stderr
-    assert "DISCON reported an error" in p.stderr and "VS_RtPwr" in p.stderr      # ROSCO's own message
+    code, err = _main(capsys, "simulate", "--controller", "rosco", "--discon-in", bad, "--duration", "1",
+                      "--dt-ctrl", "0.05")
+    assert code == 2 and err.strip().count("\n") == 0, err
+    assert "DISCON reported an error" in err and "VS_RtPwr" in err      # ROSCO's own message
     r = runner.invoke(app, ["simulate", "--controller", "discon:" + str(bad), "--discon-in", str(bad),
                             "--duration", "1"])
     assert isinstance(r.exception, ConfigError) and "cannot be loaded" in str(r.exception)

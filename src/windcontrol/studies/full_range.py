@@ -568,7 +568,7 @@ def _yaw_findings(s: FullRangeSettings, yaw: dict[str, Any]) -> tuple[list[dict[
                         "10° step at ≈ 9.5 m/s and region 3",
                         f"{_fmt(e2, 'deg')}; {len(waiting)}", "every region-2 start at |ē| > 15°; the 10° error waits "
                         "(0 starts)", bool(r2) and all(x > 15.0 for x in e2) and not waiting,
-                        "" if not waiting else "a region-2 start below 15°"))
+                        "" if not waiting else _waiting_reason(ev, times["step_region2"])))
     # 4 region-3 threshold 8°
     r3 = [e for e in starts if "region-3" in e.cause]
     e3 = [math.degrees(abs(e.error_avg)) + shift for e in r3]
@@ -578,7 +578,9 @@ def _yaw_findings(s: FullRangeSettings, yaw: dict[str, Any]) -> tuple[list[dict[
                         "error realigned on entering region 3",
                         f"{_fmt(e3, 'deg')}; {'yes' if after_step else 'no'} (region 3 from {t_r3:.0f} s)",
                         "every region-3 start at |ē| > 8°; the 10° error realigns within 3 windows of region 3",
-                        bool(after_step) and all(x > 8.0 for x in e3), "" if after_step else "no region-3 start"))
+                        bool(after_step) and all(x > 8.0 for x in e3), "" if after_step else
+                        "no region-3 start on entering region 3: the 10° error had already been realigned in region 2 "
+                        "(see the region-2 row)" if waiting else "no region-3 start"))
     # 5 slow drift
     drift = [e for e in starts if times["drift_start"] <= e.time <= times["drift_end"] + 3 * ys.window]
     rows.append(_row("a slow drift of the wind direction is followed by realignments (averaging does not hide it)",
@@ -601,6 +603,16 @@ def _yaw_findings(s: FullRangeSettings, yaw: dict[str, Any]) -> tuple[list[dict[
                         bool(br) and all(x < math.degrees(ys.brake_threshold) for x in eb) and moving_braked == 0.0,
                         "" if br else "no brake engagement"))
     return rows, m
+
+
+def _waiting_reason(events: list[Any], t_step: float) -> str:
+    """Why a region-2 start came after the 10° step: an error left by a realignment the cut-in rule halted."""
+    halts = [e for e in events if e.time < t_step and "below cut-in" in e.cause]
+    if halts:
+        return (f"the 10° step came on top of a {math.degrees(abs(halts[-1].error_avg)):.1f}° error left when the "
+                f"cut-in rule halted the first realignment ({len(halts)} halt(s): V̄ dipped below cut-in during the "
+                "turn; the rule has no hysteresis), so the sum passed 15°")
+    return "a region-2 start between the 10° step and region 3"
 
 
 def _energy_findings(rows_e: list[dict[str, Any]], v_annual: tuple[float, ...]) -> list[dict[str, Any]]:

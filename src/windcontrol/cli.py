@@ -453,7 +453,7 @@ def simulate_cmd(
     summ = res.summary()
     if as_json:
         obj = {**summ, "turbine": t.name, "wind": wind, "seeds": seed_list, "out": str(out) if out else None}
-        if supervisor:
+        if "supervisor" in res.metadata:
             obj["supervisor"] = res.metadata["supervisor"]
         if seeds > 1:
             obj["per_seed"] = [res.scenario(i).summary() for i in range(seeds)]
@@ -467,7 +467,7 @@ def simulate_cmd(
     for key, label, k, unit in _SUMMARY_ROWS:
         table.add_row(label, f"{summ[key] * k:.4g}", unit)
     console.print(table)
-    if supervisor:
+    if "supervisor" in res.metadata:
         _print_supervisor(res.metadata["supervisor"])
     if out is not None:
         console.print(f"Signals: [bold]{out}[/bold]")

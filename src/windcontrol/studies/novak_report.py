@@ -73,6 +73,13 @@ def write_report(result: Any, model: nm.NormalizedModel, out: Path) -> Path:
         + (": below zero, i.e. the generator runs as a motor for a moment (Novak: about −1.5 Q0)."
            if result.step["LQG"]["dip"] < -1 else ": the generator keeps generating at this step size."))
     rep.figure(figs["fig13_step"], "fig13_step", "Generator torque after a wind step.")
+    if getattr(result, "margins", None):
+        m = result.margins
+        rep.table([{"loop": k, **v} for k, v in m.items() if isinstance(v, dict)],
+                  caption=f"Stability margins at the plant input (loop broken at Q̄E), α = {m['alpha']:g}: LQ state "
+                          "feedback, LQG, and LQG with loop transfer recovery (q² B Bᵀ added to the Kalman design's "
+                          "process noise); stability margin = min over ω of |1 + L(jω)|",
+                  csv_name="margins.csv", float_format="{:.4g}")
     rep.heading("5. Non-linear study (six controllers, common random numbers)")
     rep.text(f"{s.nl_seeds} wind/noise realisation(s) of {s.nl_duration:g} s, first-order turbulence "
              f"(intensity {s.intensity}, Tw = {model.Tw:.1f} s), tachometer noise, non-linear cp curve, lower speed "
@@ -145,7 +152,7 @@ def determinability_texts(idr: dict[str, Any]) -> list[tuple[str, str]]:
 
     ok = [r["parameter"] for r in g if rel(r) < 0.25 and r.get("truth_inside_ci95", False)]
     poor = [f"{r['parameter']} (relative std {rel(r):.2f})" for r in g if rel(r) >= 0.25]
-    corr = sorted({r["flag"].split("|corr| with ")[1].split(" =")[0] + "–" + r["parameter"]
+    corr = sorted({"–".join(sorted((r["flag"].split("|corr| with ")[1].split(" =")[0], r["parameter"])))
                    for r in g if "|corr|" in r["flag"]})
     ind_poor = [f"{r['parameter']} ({r['flag']})" for r in idr.get("indirect_rows", []) if r["flag"]]
     gc = idr["gamma_recheck"]
@@ -159,9 +166,12 @@ def determinability_texts(idr: dict[str, Any]) -> list[tuple[str, str]]:
                 f"N m s/rad "
                 f"(relative std {gc['rel_std']:.2f}, truth {'inside' if gc['truth_inside_ci95'] else 'OUTSIDE'} the "
                 f"95 % interval) — " + ("determinable with the slower excitation." if det else
-                "still not determinable to 25 %: as Novak found, the aerodynamic damping from this experiment is of "
-                "limited use (it sits at the very low frequencies that the closed speed loop and the wind "
-                "disturbance dominate)."))
+                ("precise but not trustworthy: the truth lies outside its interval, so the low-frequency part of "
+                 "the record (closed speed loop, wind disturbance, non-linear aerodynamics) biases it beyond its "
+                 "std." if gc["rel_std"] < 0.25 else
+                 "still not determinable to 25 %: as Novak found, the aerodynamic damping from this experiment "
+                 "is of limited use (it sits at the very low frequencies that the closed speed loop and the wind "
+                 "disturbance dominate).")))
     return [("h", "What this identification can and cannot determine"),
             ("t", "Can: " + (", ".join(ok) or "none") + " — each with a relative std below 25 % and the simulated "
                   "truth inside its 95 % interval (grey box); strongly correlated (|ρ| > 0.95, flagged: their "

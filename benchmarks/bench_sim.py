@@ -7,7 +7,7 @@ Prints:
   (all 29 signals at 10 Hz) and with lean logging (3 signals at 1 Hz);
 * scenario-steps per second of a batch of 1000 seeds (NTM class B, 12 m/s, sensor noise per seed) under vmap,
   per CPU-second and per wall-second;
-* the stepping driver (Python controller loop) for comparison;
+* the stepping driver with a trivial and a PI plain-Python controller (controller steps/s, goal 20,000; issue 20);
 * interleaved (same process, alternating, ``--repeat`` rounds; min and median) the compiled 600 s lean run with the
   shared plant and controller parameters compiled in as constants (what ``simulate`` does) against the same loop
   with them as run-time arguments (the engine before 2026-12-13), and their largest difference.
@@ -77,6 +77,22 @@ def baked_vs_runtime(plant, ctrl, wind, x0, u0, act, repeat: int) -> None:
           f"min {t['constants'][0] * 1e3:.1f} / median {t['constants'][1] * 1e3:.1f} ms, as run-time arguments "
           f"min {t['run-time'][0] * 1e3:.1f} / median {t['run-time'][1] * 1e3:.1f} ms; largest difference "
           f"{diff:.1e} of a signal's range")
+
+
+class _Constant:
+    """The trivial plain-Python controller: constant commands (measures the stepping driver's own overhead)."""
+
+    def __init__(self, u0) -> None:
+        self.cmd = (float(u0[0]), float(u0[1]))
+        self.dt, self.params = DT, None
+        self.measurement_names = ("omega_g", "pitch")
+        self.command_names = ("torque_gen_cmd", "pitch_cmd")
+
+    def init(self, params):
+        return None
+
+    def step(self, params, state, m, t):
+        return state, self.cmd
 
 
 class _PythonController:
@@ -154,14 +170,15 @@ def main() -> None:
           f"(first chunk incl. compile: wall {first_w:.1f} s, CPU {first_c:.1f} s); "
           f"mean power {res.summary()['power_mean'] / 1e6:.3f} MW")
 
-    # stepping driver: a plain-Python (numpy-free, float) K ω² + pitch PI controller called every 10 ms, 60 s
-    py = _PythonController(t)
+    # stepping driver: plain-Python controllers called every 10 ms for 60 s (6000 calls), warm (the same run
+    # length compiled first): a trivial one (constant commands: the driver's own overhead) and a K ω² + pitch PI
     short = W.kaimal(MEAN, 60.0, DT, 1, hub_height=t.hub_height)
-    simulate_stepping(plant, py, short, duration=1.0, dt_plant=DT, x0=x0, u0=u0, actuators=act, decimation=10)
-    wall, cpu = best(lambda: simulate_stepping(plant, py, short, duration=60.0, dt_plant=DT, x0=x0, u0=u0,
-                                               actuators=act, decimation=10), 1)
-    print(f"stepping driver, 60 s (6000 Python controller calls): wall {wall:.2f} s, CPU {cpu:.2f} s "
-          f"({6000 / wall:.0f} controller steps/s)")
+    for label, py in (("trivial", _Constant(u0)), ("K ω² + PI", _PythonController(t))):
+        simulate_stepping(plant, py, short, duration=60.0, dt_plant=DT, x0=x0, u0=u0, actuators=act, decimation=10)
+        wall, cpu = best(lambda py=py: simulate_stepping(plant, py, short, duration=60.0, dt_plant=DT, x0=x0, u0=u0,
+                                                         actuators=act, decimation=10), args.repeat)
+        print(f"stepping driver, {label} Python controller, 60 s (6000 controller calls): wall {wall:.3f} s, "
+              f"CPU {cpu:.3f} s ({6000 / wall:.0f} controller steps/s, {6000 / cpu:.0f} per CPU-s; goal 20,000/s)")
     print(f"load average at the end: {np.round(os.getloadavg(), 2).tolist()}")
 
 

@@ -99,7 +99,7 @@ import numpy as np
 from windcontrol.control.lq import lqr
 from windcontrol.errors import ConfigError, DataError, DesignError
 from windcontrol.linear.operating import operating_schedule
-from windcontrol.models.plant import Plant
+from windcontrol.models.plant import Plant, rk4
 
 __all__ = ["IPCParams", "ipc_plant", "IPCDesign", "PeriodicGainController", "linear_periodic", "periodic_lqr",
            "sampled_lqr", "averaged_lqr", "collective_lqr", "blade_load_metrics", "estimate_shear",
@@ -306,11 +306,7 @@ def _law_orbit(p: IPCParams, v: Array, x0: Array, law: tuple[Array, Array, Array
 
     def step(xb, j):
         psi = h * j
-        k1 = g(psi, xb)
-        k2 = g(psi + 0.5 * h, xb + 0.5 * h * k1)
-        k3 = g(psi + 0.5 * h, xb + 0.5 * h * k2)
-        k4 = g(psi + h, xb + h * k3)
-        return xb + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4), (xb, _law(psi, xb, law))
+        return rk4(lambda c, x: g(psi + c * h, x), xb, h), (xb, _law(psi, xb, law))
 
     return jax.lax.scan(step, x0, jnp.arange(_N_ORBIT, dtype=jnp.float64))
 
@@ -645,13 +641,9 @@ def _periodic_riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
     for revolution in range(1, st.max_revolutions + 1):
         P_start, lam_start = P.copy(), lam.copy()
         for j in range(n_psi * substeps, 0, -1):  # backward from ψ = 2π to 0; fine index 2j ~ ψ at step j
-            k1 = rhs(P, lam, (2 * j) % n_fine)
-            k2 = rhs(P + 0.5 * h * k1[0], lam + 0.5 * h * k1[1], 2 * j - 1)
-            k3 = rhs(P + 0.5 * h * k2[0], lam + 0.5 * h * k2[1], 2 * j - 1)
-            k4 = rhs(P + h * k3[0], lam + h * k3[1], 2 * j - 2)
-            P = P + (h / 6.0) * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            idx = {0.0: (2 * j) % n_fine, 0.5: 2 * j - 1, 1.0: 2 * j - 2}  # fine index of each RK4 stage node
+            P, lam = rk4(lambda c, z, idx=idx: rhs(z[0], z[1], idx[c]), (P, lam), h)
             P = 0.5 * (P + P.T)
-            lam = lam + (h / 6.0) * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
             if (j - 1) % substeps == 0:
                 Ps[(j - 1) // substeps] = P
                 lams[(j - 1) // substeps] = lam
@@ -966,16 +958,9 @@ def linear_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, x0: Any, *,
     cost = lambda xx, k: np.einsum("ni,ij,nj->n", xx, L[k % n_fine], xx)  # noqa: E731
     for _ in range(revolutions):
         for k in range(0, n_fine, 2):
-            m, e = (k + 1) % n_fine, (k + 2) % n_fine
-            k1 = Xc @ Acl[k].T
-            x2 = Xc + 0.5 * h2 * k1
-            k2 = x2 @ Acl[m].T
-            x3 = Xc + 0.5 * h2 * k2
-            k3 = x3 @ Acl[m].T
-            x4 = Xc + h2 * k3
-            k4 = x4 @ Acl[e].T
-            J += (h2 / 6.0) * (cost(Xc, k) + 2 * cost(x2, m) + 2 * cost(x3, m) + cost(x4, e))
-            Xc = Xc + (h2 / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+            idx = {0.0: k, 0.5: (k + 1) % n_fine, 1.0: (k + 2) % n_fine}  # sample of each RK4 stage node
+            # the cost integral rides along as a state (its rate does not depend on it): the stage quadrature
+            Xc, J = rk4(lambda c, s, idx=idx: (s[0] @ Acl[idx[c]].T, cost(s[0], idx[c])), (Xc, J), h2)
     return J
 
 
@@ -1026,19 +1011,10 @@ def forced_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, *, weights: di
     def sweep(z0, with_cost):
         z, J = z0, 0.0
         for k in range(0, n_fine, 2):
-            m, e = k + 1, (k + 2) % n_fine
-            zs = [z]
-            k1 = M[k] @ z
-            zs.append(z + 0.5 * h2 * k1)
-            k2 = M[m] @ zs[1]
-            zs.append(z + 0.5 * h2 * k2)
-            k3 = M[m] @ zs[2]
-            zs.append(z + h2 * k3)
-            k4 = M[e] @ zs[3]
-            if with_cost:
-                c = [_stage(zz, kk) for zz, kk in zip(zs, (k, m, m, e), strict=True)]
-                J += (h2 / 6.0) * (c[0] + 2 * c[1] + 2 * c[2] + c[3])
-            z = z + (h2 / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+            idx = {0.0: k, 0.5: k + 1, 1.0: (k + 2) % n_fine}  # sample of each RK4 stage node
+            # the cost integral rides along as a state (its rate does not depend on it): the stage quadrature
+            z, J = rk4(lambda c, s, idx=idx: (M[idx[c]] @ s[0], _stage(s[0], idx[c]) if with_cost else 0.0),
+                       (z, J), h2)
         return z, J
 
     def _stage(z, k):

@@ -31,6 +31,7 @@ from windcontrol.errors import ConfigError, DesignError
 from windcontrol.linear.operating import OperatingSchedule, check_winds, operating_schedule
 from windcontrol.linear.operating import lerp_uniform as _lerp
 from windcontrol.models import aero
+from windcontrol.models.plant import rk4
 
 __all__ = ["MIMOLQRSettings", "MIMOLQRParams", "MIMOLQRState", "MIMOLQR", "mimo_lqr", "reduced_derivatives"]
 
@@ -66,11 +67,7 @@ def _f7(z: Array, u: Array, p: _RP) -> Array:
 
 
 def _rk4(z: Array, u: Array, p: _RP, dt: float) -> Array:
-    k1 = _f7(z, u, p)
-    k2 = _f7(z + 0.5 * dt * k1, u, p)
-    k3 = _f7(z + 0.5 * dt * k2, u, p)
-    k4 = _f7(z + dt * k3, u, p)
-    return z + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return rk4(lambda c, x: _f7(x, u, p), z, dt)
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ from windcontrol.errors import ConfigError, DesignError
 from windcontrol.linear.operating import operating_schedule
 from windcontrol.models import aero, generator, pitch, tower
 from windcontrol.models.plant import Plant
+from windcontrol.models.plant import rk4 as plant_rk4
 
 __all__ = ["REDUCED_STATES", "MEASUREMENTS", "GOAL_STATES", "TrackingWeights", "InputBounds", "reduced_plant",
            "ReferenceLQR", "LQRParams", "reference_lqr", "tracking_cost", "rollout", "stage_residuals",
@@ -166,11 +167,7 @@ def rk4(p: Any, x: Array, u: Array, v: Array, h: float, n_sub: int) -> Array:
     d = jnp.reshape(v, (1,))
 
     def sub(_, xc):
-        k1 = _reduced_f(xc, u, d, p)
-        k2 = _reduced_f(xc + 0.5 * h * k1, u, d, p)
-        k3 = _reduced_f(xc + 0.5 * h * k2, u, d, p)
-        k4 = _reduced_f(xc + h * k3, u, d, p)
-        return xc + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return plant_rk4(lambda c, x: _reduced_f(x, u, d, p), xc, h)
 
     return sub(0, x) if n_sub == 1 else jax.lax.fori_loop(0, n_sub, sub, x)
 

@@ -145,6 +145,8 @@ class CpTable:
         object.__setattr__(self, "_cp_pad", jnp.asarray(_pad(_pad(self.cp_values, 0), 1)))
         ctv = self.ct_values if self.ct_values is not None else np.full_like(self.cp_values, np.nan)
         object.__setattr__(self, "_ct_pad", jnp.asarray(_pad(_pad(ctv, 0), 1)))
+        # cp and ct interleaved (n + 2, m + 2, 2): one gather serves both in the simulation loop (cq_ct)
+        object.__setattr__(self, "_cpct_pad", jnp.stack([self._cp_pad, self._ct_pad], axis=-1))
 
     @property
     def has_ct(self) -> bool:
@@ -180,6 +182,28 @@ class CpTable:
         """Power coefficient [-] at tip-speed ratio ``tsr`` [-] and pitch [rad] (scalars)."""
         return self._lookup(self._cp_pad, tsr, pitch)
 
+    def cq_ct(self, tsr: Array, pitch: Array) -> tuple[Array, Array]:
+        """Torque coefficient (as :func:`cq`) and thrust coefficient [-] at tip-speed ratio ``tsr`` [-] and pitch
+        [rad] from ONE table gather (the simulation loop's hot spot; equal to ``cq``/``ct`` to round-off: the table
+        clamps λ to its first grid point anyway, so cq's λ floor leaves ct unchanged)."""
+        lam = jnp.maximum(tsr, self.tsr_min)
+        n, m = self.tsr.size, self.pitch.size
+        x0, dx = float(self.tsr[0]), float(self.tsr[1] - self.tsr[0])
+        ux = (jnp.clip(lam, self.tsr[0], self.tsr[-1]) - x0) / dx
+        ix = jnp.clip(jnp.floor(ux), 0, n - 2).astype(jnp.int32)
+        wx = _cr_weights(ux - ix)
+        if m > 1:
+            y0, dy = float(self.pitch[0]), float(self.pitch[1] - self.pitch[0])
+            uy = (jnp.clip(pitch, self.pitch[0], self.pitch[-1]) - y0) / dy
+            iy = jnp.clip(jnp.floor(uy), 0, m - 2).astype(jnp.int32)
+            wy = _cr_weights(uy - iy)
+            block = jax.lax.dynamic_slice(self._cpct_pad, (ix, iy, jnp.int32(0)), (4, 4, 2))
+            v = jnp.sum(wx[:, None, None] * block * wy[None, :, None], axis=(0, 1))
+        else:
+            block = jax.lax.dynamic_slice(self._cpct_pad, (ix, jnp.int32(0), jnp.int32(0)), (4, 1, 2))[:, 0]
+            v = jnp.sum(wx[:, None] * block, axis=0)
+        return v[0] / lam, v[1]
+
     def ct(self, tsr: Array, pitch: Array) -> Array:
         """Thrust coefficient [-] (NaN when the table has none)."""
         return self._lookup(self._ct_pad, tsr, pitch)
@@ -211,7 +235,7 @@ class CpTable:
 
 def _table_flatten(t: CpTable):
     # The grid (numpy) travels as static data; the table object hashes by identity (eq=False).
-    return (t._cp_pad, t._ct_pad), t
+    return (t._cp_pad, t._ct_pad, t._cpct_pad), t
 
 
 def _table_unflatten(base: CpTable, children):
@@ -220,6 +244,7 @@ def _table_unflatten(base: CpTable, children):
         object.__setattr__(obj, k, getattr(base, k))
     object.__setattr__(obj, "_cp_pad", children[0])
     object.__setattr__(obj, "_ct_pad", children[1])
+    object.__setattr__(obj, "_cpct_pad", children[2])
     return obj
 
 
@@ -267,6 +292,11 @@ class HeierCp:
         inv_li = 1.0 / (lam + 0.08 * b) - 0.035 / (b**3 + 1.0)
         val = c1 * (c2 * inv_li - c3 * b - c4 * jnp.abs(b) ** self.x - c5) * jnp.exp(-c6 * inv_li) + c7 * lam
         return self.cp_scale * jnp.maximum(val, 0.0)
+
+    def cq_ct(self, tsr: Array, pitch: Array) -> tuple[Array, Array]:
+        """Torque coefficient (as :func:`cq`) and thrust coefficient [-]."""
+        lam = jnp.maximum(tsr, self.tsr_min)
+        return self.cp(lam, pitch) / lam, self.ct(tsr, pitch)
 
     def ct(self, tsr: Array, pitch: Array) -> Array:
         c = jnp.clip(self.cp(tsr, pitch), 0.0, 16.0 / 27.0 - 1e-9)

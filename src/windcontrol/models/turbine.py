@@ -273,9 +273,10 @@ def _two_mass_noaero_h(x, u, d, p: TurbineParams):
 
 def _full_forces(x, d, p: TurbineParams):
     wind_eff = d[0] - x[7]
-    qa = aero.torque_aero(p.cp_model, x[0], wind_eff, x[3], p.radius, p.rho)
     lam = aero.tip_speed_ratio(x[0], wind_eff, p.radius)
-    th = 0.5 * p.rho * math.pi * p.radius**2 * p.cp_model.ct(lam, x[3]) * wind_eff**2
+    cq, ct = p.cp_model.cq_ct(lam, x[3])  # one table lookup for both (aero.torque_aero and the thrust formula)
+    qa = 0.5 * p.rho * math.pi * p.radius**3 * cq * wind_eff**2
+    th = 0.5 * p.rho * math.pi * p.radius**2 * ct * wind_eff**2
     return wind_eff, qa, th, lam
 
 

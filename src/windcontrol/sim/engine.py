@@ -156,7 +156,7 @@ def _run(S: LoopSpec, baked: BakedParams | None, dyn: LoopInputs) -> LoopOutput:
     return run_loop(S, dyn)
 
 
-_BAKE_MAX = 4096  # largest parameter pytree compiled in as constants [elements]
+_BAKE_MAX = 16384  # largest parameter pytree compiled in as constants [elements] (nrel5mw full plant: 4276)
 
 
 class BakedParams:
@@ -176,11 +176,12 @@ class BakedParams:
         self._hash = hash(key)
 
     @classmethod
-    def of(cls, ctrl_params: Any = None, plant_params: Any = None) -> BakedParams | None:
-        """The bakeable ones of the given pytrees (numeric leaves, at most ``_BAKE_MAX`` elements), or None."""
+    def of(cls, ctrl_params: Any = None, plant_params: Any = None,
+           max_size: int = _BAKE_MAX) -> BakedParams | None:
+        """The bakeable ones of the given pytrees (numeric leaves, at most ``max_size`` elements), or None."""
         trees, key = {}, []
         for name, tree in (("ctrl_params", ctrl_params), ("plant_params", plant_params)):
-            fp = _fingerprint(tree)
+            fp = _fingerprint(tree, max_size)
             if fp is not None:
                 trees[name] = tree
                 key.append((name, fp))
@@ -201,9 +202,9 @@ class BakedParams:
         return isinstance(other, BakedParams) and self._key == other._key
 
 
-def _fingerprint(tree: Any) -> tuple | None:
+def _fingerprint(tree: Any, max_size: int = _BAKE_MAX) -> tuple | None:
     """Hashable value of a parameter pytree (structure, and dtype, shape and bytes of each leaf), or None when it
-    has non-numeric or traced leaves or more than ``_BAKE_MAX`` elements."""
+    has non-numeric or traced leaves or more than ``max_size`` elements."""
     if tree is None:
         return None
     leaves, treedef = jax.tree_util.tree_flatten(tree)
@@ -215,7 +216,7 @@ def _fingerprint(tree: Any) -> tuple | None:
         if a.dtype.kind not in "biuf":
             return None
         size += a.size
-        if size > _BAKE_MAX:
+        if size > max_size:
             return None
         parts.append((type(leaf).__name__, a.dtype.str, a.shape, a.tobytes()))
     try:

@@ -104,7 +104,8 @@ class Stepper:
         S = self._S = replace(prep.S, controller=None)
         self._prep = prep
         dyn = prep.dyn._replace(ctrl_params=None)
-        baked = BakedParams.of(None, dyn.plant_params)
+        # the plant parameters always compiled in: every leaf passed per call would cost dispatch time
+        baked = BakedParams.of(None, dyn.plant_params, max_size=1 << 24)
         first, self._ticks = _tick_fns(S, baked)
         self._W = dyn.wind
         m = len(S.meas_idx)

@@ -377,16 +377,14 @@ def simulate_turbine(turbine: Any, t: np.ndarray, wind: np.ndarray, load: float,
     def f(w: float, v: float) -> float:
         return (curve.k * curve(w * curve.radius / v) * v * v - pmsg_torque(circ, w, load)) / J
 
+    from windcontrol.models.plant import rk4  # the package's one integrator (lazy: this module stays JAX-free)
+
     out = np.empty_like(t)
     w = out[0] = float(omega0)
     for k in range(t.size - 1):
         v, h = float(u[k]), (t[k + 1] - t[k]) / 4.0
         for _ in range(4):
-            k1 = f(w, v)
-            k2 = f(w + 0.5 * h * k1, v)
-            k3 = f(w + 0.5 * h * k2, v)
-            k4 = f(w + h * k3, v)
-            w += h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+            w = rk4(lambda c, x, v=v: f(x, v), w, h)
         out[k + 1] = w
     return out
 

@@ -44,9 +44,35 @@ __all__ = [
     "eta",
     "find_cp_max",
     "k_opt",
+    "BETZ_LIMIT",
+    "check_betz",
 ]
 
 Array = jax.Array
+
+BETZ_LIMIT = 16.0 / 27.0
+"""The largest power coefficient an ideal actuator disc extracts (Betz 1920) [-]."""
+
+
+def check_betz(cp_values: np.ndarray, tsr: np.ndarray, pitch: np.ndarray, source: str) -> None:
+    """Refuse a power coefficient above the Betz limit 16/27 anywhere on a (tsr × pitch) grid.
+
+    Parameters
+    ----------
+    cp_values : array, shape (n, m)  power coefficient [-] at ``tsr`` [-] × ``pitch`` [rad]
+    source : str  the table's origin, for the message
+
+    Raises
+    ------
+    ConfigError
+        Naming the field 'cp', the limit, the largest value found and where.
+    """
+    # 1e-9: rounding of a table written with a few digits at exactly 16/27 is not a physics error
+    if np.max(cp_values) > BETZ_LIMIT + 1e-9:
+        i, j = np.unravel_index(int(np.argmax(cp_values)), cp_values.shape)
+        raise ConfigError(f"{source}: field 'cp': expected a power coefficient at most the Betz limit 16/27 = "
+                          f"{BETZ_LIMIT:.4f} everywhere, found {cp_values[i, j]:.4g} at tsr={tsr[i]:g}, "
+                          f"pitch={np.rad2deg(pitch[j]):g} deg")
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -141,6 +167,7 @@ class CpTable:
                 raise ConfigError(f"{src}: field '{name[:2]}': expected finite values, found {v[i, j]} at "
                                   f"tsr={tsr[i]:g}, pitch={pitch[j]:g} rad")
             object.__setattr__(self, name, v)
+        check_betz(self.cp_values, tsr, pitch, src)
         # Padded copies used by the interpolant (computed once).
         object.__setattr__(self, "_cp_pad", jnp.asarray(_pad(_pad(self.cp_values, 0), 1)))
         ctv = self.ct_values if self.ct_values is not None else np.full_like(self.cp_values, np.nan)
@@ -280,18 +307,25 @@ class HeierCp:
             v = getattr(self, nm)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"{self.source}: field '{nm}': expected a positive number, found {v}")
+        # the fit's cp over λ in [0.5, 30] and β in [0, 30] deg (its maximum lies at small pitch) stays under Betz
+        lam, beta = np.meshgrid(np.linspace(0.5, 30.0, 600), np.deg2rad(np.arange(0.0, 31.0)), indexing="ij")
+        check_betz(self._cp(np, lam, beta), lam[:, 0], beta[0], self.source)  # numpy: no JAX compile here
 
     @property
     def has_pitch(self) -> bool:
         return True
 
-    def cp(self, tsr: Array, pitch: Array) -> Array:
+    def _cp(self, xp, tsr: Array, pitch: Array) -> Array:
+        """The fit with the array module ``xp`` (``jax.numpy`` in the model, ``numpy`` for checks)."""
         c1, c2, c3, c4, c5, c6, c7 = self.c
-        lam = jnp.maximum(tsr * self.tsr_scale, 1e-3)
-        b = jnp.rad2deg(pitch)
+        lam = xp.maximum(tsr * self.tsr_scale, 1e-3)
+        b = xp.rad2deg(pitch)
         inv_li = 1.0 / (lam + 0.08 * b) - 0.035 / (b**3 + 1.0)
-        val = c1 * (c2 * inv_li - c3 * b - c4 * jnp.abs(b) ** self.x - c5) * jnp.exp(-c6 * inv_li) + c7 * lam
-        return self.cp_scale * jnp.maximum(val, 0.0)
+        val = c1 * (c2 * inv_li - c3 * b - c4 * xp.abs(b) ** self.x - c5) * xp.exp(-c6 * inv_li) + c7 * lam
+        return self.cp_scale * xp.maximum(val, 0.0)
+
+    def cp(self, tsr: Array, pitch: Array) -> Array:
+        return self._cp(jnp, tsr, pitch)
 
     def cq_ct(self, tsr: Array, pitch: Array) -> tuple[Array, Array]:
         """Torque coefficient (as :func:`cq`) and thrust coefficient [-]."""
@@ -329,9 +363,11 @@ def read_rosco_cp(path: str | Path) -> CpTable:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read cp table ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: expected a UTF-8 text cp table, found binary data (byte {exc.start})") from None
     blocks: dict[str, list[list[float]]] = {}
     key = None
     order = {"pitch": "pitch angle", "tsr": "tsr vector", "wind": "wind speed", "cp": "power coefficient",

@@ -188,17 +188,22 @@ class CpTable:
     def has_pitch(self) -> bool:
         return self.pitch.size > 1
 
-    def _lookup(self, table: Array, tsr: Array, pitch: Array) -> Array:
+    def _cell(self, tsr: Array, pitch: Array) -> tuple[Array, Array, Array | None, Array | None]:
+        """Grid cell and Catmull-Rom weights of (``tsr``, ``pitch``): (ix, wx, iy, wy); iy, wy None without pitch."""
         n, m = self.tsr.size, self.pitch.size
         x0, dx = float(self.tsr[0]), float(self.tsr[1] - self.tsr[0])
         ux = (jnp.clip(tsr, self.tsr[0], self.tsr[-1]) - x0) / dx
         ix = jnp.clip(jnp.floor(ux), 0, n - 2).astype(jnp.int32)
-        wx = _cr_weights(ux - ix)
-        if m > 1:
-            y0, dy = float(self.pitch[0]), float(self.pitch[1] - self.pitch[0])
-            uy = (jnp.clip(pitch, self.pitch[0], self.pitch[-1]) - y0) / dy
-            iy = jnp.clip(jnp.floor(uy), 0, m - 2).astype(jnp.int32)
-            wy = _cr_weights(uy - iy)
+        if m == 1:
+            return ix, _cr_weights(ux - ix), None, None
+        y0, dy = float(self.pitch[0]), float(self.pitch[1] - self.pitch[0])
+        uy = (jnp.clip(pitch, self.pitch[0], self.pitch[-1]) - y0) / dy
+        iy = jnp.clip(jnp.floor(uy), 0, m - 2).astype(jnp.int32)
+        return ix, _cr_weights(ux - ix), iy, _cr_weights(uy - iy)
+
+    def _lookup(self, table: Array, tsr: Array, pitch: Array) -> Array:
+        ix, wx, iy, wy = self._cell(tsr, pitch)
+        if iy is not None:
             block = jax.lax.dynamic_slice(table, (ix, iy), (4, 4))
             # elementwise products + sum fuse inside jitted loops; tiny dots do not (2x slower per RK4 step)
             return jnp.sum(wx[:, None] * block * wy[None, :])
@@ -214,16 +219,8 @@ class CpTable:
         [rad] from ONE table gather (the simulation loop's hot spot; equal to ``cq``/``ct`` to round-off: the table
         clamps λ to its first grid point anyway, so cq's λ floor leaves ct unchanged)."""
         lam = jnp.maximum(tsr, self.tsr_min)
-        n, m = self.tsr.size, self.pitch.size
-        x0, dx = float(self.tsr[0]), float(self.tsr[1] - self.tsr[0])
-        ux = (jnp.clip(lam, self.tsr[0], self.tsr[-1]) - x0) / dx
-        ix = jnp.clip(jnp.floor(ux), 0, n - 2).astype(jnp.int32)
-        wx = _cr_weights(ux - ix)
-        if m > 1:
-            y0, dy = float(self.pitch[0]), float(self.pitch[1] - self.pitch[0])
-            uy = (jnp.clip(pitch, self.pitch[0], self.pitch[-1]) - y0) / dy
-            iy = jnp.clip(jnp.floor(uy), 0, m - 2).astype(jnp.int32)
-            wy = _cr_weights(uy - iy)
+        ix, wx, iy, wy = self._cell(lam, pitch)
+        if iy is not None:
             block = jax.lax.dynamic_slice(self._cpct_pad, (ix, iy, jnp.int32(0)), (4, 4, 2))
             v = jnp.sum(wx[:, None, None] * block * wy[None, :, None], axis=(0, 1))
         else:

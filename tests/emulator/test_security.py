@@ -336,6 +336,8 @@ def test_hung_then_killed_parent_trips_and_leaves_no_orphan(page, emulate):
         th = threading.Thread(target=watch, daemon=True)
         th.start()
         _wait(lambda: len(seen) > 3, 5, "rig polled")
+        argv = Path(f"/proc/{emulate['rig_pid']}/cmdline").read_bytes().decode().split("\0")
+        port_file = argv[argv.index("--port-file") + 1]
         t_kill = time.monotonic()
         proc.send_signal(signal.SIGKILL)
         pids = (emulate["loop_pid"], emulate["rig_pid"])
@@ -349,9 +351,14 @@ def test_hung_then_killed_parent_trips_and_leaves_no_orphan(page, emulate):
     assert all(_gone(p) for p in pids), f"orphans left: {[p for p in pids if not _gone(p)]} of {pids}; stderr: " \
         f"{emulate['stderr']()[-1500:]}"
     assert t_gone < 1.0, f"children gone only {t_gone:.2f} s after kill -9"
-    after = [(t - t_kill, q) for t, q in seen if t > t_kill]
-    assert any(q == 0.0 and dt < 1.0 for dt, q in after), after[-5:]
     assert [q for t, q in seen if t <= t_kill][-1] != 0.0  # it was driving until the kill
+    # the rig's own last word (its control port may close before a poll lands: the rig stops 0.1 s after its
+    # drive falls silent): torque reference 0, set within 1 s of the kill (CLOCK_MONOTONIC is system-wide)
+    final = json.loads(Path(port_file + ".final").read_text())
+    assert final["torque_ref"] == 0.0, (str(final), t_kill)
+    assert 0.0 < final["torque_ref_since"] - t_kill < 1.0, (final, t_kill)
+    after = [(t - t_kill, q) for t, q in seen if t > t_kill]
+    assert all(q == 0.0 for dt, q in after if dt > final["torque_ref_since"] - t_kill), after[-5:]
     with open(emulate["tmp"] / "log.csv", newline="") as f:
         rows = list(csv.reader(f))
     assert all(len(r) == len(rows[0]) for r in rows), "a torn line"

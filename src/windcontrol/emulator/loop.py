@@ -46,7 +46,13 @@ from windcontrol.emulator.compensation import (
 )
 from windcontrol.emulator.devices.base import Drive, Meter
 from windcontrol.emulator.safety import SafetyLimits, SafetyMonitor
-from windcontrol.emulator.supervision import HEARTBEAT, MAX_MESSAGE, channel_pair, set_parent_death_signal
+from windcontrol.emulator.supervision import (
+    HEARTBEAT,
+    MAX_MESSAGE,
+    channel_pair,
+    parent_alive,
+    set_parent_death_signal,
+)
 from windcontrol.errors import ConfigError, DeviceError, SafetyTrip
 from windcontrol.models.generator import PmsgCircuit
 
@@ -613,9 +619,13 @@ class Emulator:
                 skip = int(behind / period) + 1 if behind > period * 0.5 else 0
                 st.overruns += 1
                 k += skip
-        if self.parent_lost:  # log the zero-torque tick that follows the trip, then end (close() zeroes too)
-            self._record(self.tick(time.monotonic()))
+        if self.parent_lost:
+            self.final_tick()
         return st
+
+    def final_tick(self) -> None:
+        """Log the zero-torque tick that follows a 'supervisor' trip (close() zeroes the drive too)."""
+        self._record(self.tick(time.monotonic()))
 
     def close(self) -> None:
         """Torque reference 0 (best effort), close the log and the sockets (devices stay open)."""
@@ -697,10 +707,12 @@ def run_emulator_process(spec: LoopProcessSpec, channel: socket.socket | None = 
     """
     stop = threading.Event()
     emu: Emulator | None = None
+    termed: list[float] = []
 
     def _term(signum: int, frame: object) -> None:
-        if parent_pid is not None and os.getppid() != parent_pid and emu is not None:
+        if parent_pid is not None and not parent_alive(parent_pid) and emu is not None:
             emu.supervisor_lost("the emulate process (its supervisor) died (parent-death signal)")
+        termed.append(time.monotonic())
         stop.set()
 
     signal.signal(signal.SIGTERM, _term)
@@ -717,12 +729,29 @@ def run_emulator_process(spec: LoopProcessSpec, channel: socket.socket | None = 
         except DeviceError as exc:  # nothing runs yet: report it to the parent and leave (the finally zeroes)
             _startup_failed(spec, exc)
         emu.run(spec.duration, stop)
+        if termed and parent_pid is not None and not emu.parent_lost and _parent_going(parent_pid, termed[0]):
+            emu.supervisor_lost("the emulate process (its supervisor) died (parent-death signal)")
+            emu.final_tick()
         log.info("loop stopped: %s", emu.stats.summary())
     finally:
         emu.shutdown()
     if emu.parent_lost:  # torque 0 written, logs closed: leave now, without the interpreter's slow teardown
         logging.shutdown()
         os._exit(0)
+
+
+def _parent_going(parent_pid: int, since: float, wait: float = 0.05) -> bool:
+    """True if the parent is gone within ``wait`` [s] of a SIGTERM received at ``since`` (monotonic [s]).
+
+    The parent-death signal comes when the thread that started this process ends; while the rest of a killed
+    multi-threaded parent is still going down, getppid() still names it, so a SIGTERM with the parent seemingly
+    alive is judged only after this short wait.
+    """
+    while time.monotonic() < since + wait:
+        if not parent_alive(parent_pid):
+            return True
+        time.sleep(0.002)
+    return not parent_alive(parent_pid)
 
 
 def record_run(spec: LoopProcessSpec, seconds: float, *, on_tick: Callable[[Emulator, dict], None] | None = None,

@@ -217,6 +217,7 @@ class VirtualRig:
         self.stop_event = threading.Event()
         self._stop_at: float | None = None
         self._last_drive = 0.0  # monotonic time of the last drive request [s]
+        self.torque_ref_since = time.monotonic()  # monotonic time the torque reference last changed [s]
 
     def stop_after(self, grace: float) -> None:
         """Keep answering until the drive has been silent for :data:`DRIVE_SILENT` s (its loop is gone) or for
@@ -285,7 +286,10 @@ class VirtualRig:
         self.torque_mode = (self._reset_pending and self.drive_params["04.12"] == 1.0
                             and self.drive_params["04.13"] == 0.0)
         pct = self.drive_params["04.08"] if self.torque_mode else 0.0
-        self.physics.torque_ref = pct / 100.0 * self.params.rated_torque
+        ref = pct / 100.0 * self.params.rated_torque
+        if ref != self.physics.torque_ref:
+            self.torque_ref_since = time.monotonic()
+        self.physics.torque_ref = ref
         return bytes([ACK])
 
     # -- meters ---------------------------------------------------------------------------------------
@@ -495,23 +499,28 @@ def serve_virtual_rig(params: RigParams, port_file: Path | None = None, *, seed:
     params : RigParams
     port_file : Path, optional
         JSON file written (atomically) once the ports are open: ``{"drive", "current_meter", "voltage_meter",
-        "control", "pid"}``.
+        "control", "pid"}`` On exit the rig writes ``<port_file>.final``: ``{"stopped",
+        "torque_ref", "torque_ref_since"}`` (monotonic times [s], torque [N m]), its own record of what it was
+        last told.
     seed : int
         Seed of the rig's noise and faults.
     on_ready : callable, optional
         Called with the port-name dict once the ports are open (the CLI prints them).
     watch_fd, parent_pid : optional
         The parent's watch: the read end of a pipe only the parent writes to, and the parent's pid (the kernel
-        then sends SIGTERM when the parent dies). Either signal stops the rig once its drive has been silent
-        for :data:`DRIVE_SILENT` s (:data:`PARENT_GRACE` s at most), so the loop's last zero-torque write still
-        lands; an ordinary SIGTERM stops it at once.
+        then sends SIGTERM when the parent dies). With a parent, any SIGTERM or the pipe's end stops the rig
+        once its drive has been silent for :data:`DRIVE_SILENT` s (:data:`PARENT_GRACE` s at most), so the
+        loop's last zero-torque write still lands; without one, SIGTERM stops it at once.
     """
     from windcontrol.emulator.supervision import set_parent_death_signal
 
     rig = VirtualRig(params, seed=seed)
 
     def _stop(signum: int, frame: object) -> None:
-        if parent_pid is not None and os.getppid() != parent_pid:
+        # Under a parent, every SIGTERM ends the rig only once its drive has fallen silent: the parent-death
+        # signal comes when the *thread* that started the rig ends, so while a killed multi-threaded parent is
+        # still going down getppid() can still name it, and the loop's last zero-torque write must still land.
+        if parent_pid is not None:
             rig.stop_after(PARENT_GRACE)
         else:
             rig.stop_event.set()
@@ -532,9 +541,28 @@ def serve_virtual_rig(params: RigParams, port_file: Path | None = None, *, seed:
         rig.close()
         for s, h in old.items():
             signal.signal(s, h)
+        _write_final(port_file, rig)
     if parent_pid is not None and os.getppid() != parent_pid:  # orphaned: leave without the slow teardown
         logging.shutdown()
         os._exit(0)
+
+
+def _write_final(port_file: Path | None, rig: VirtualRig) -> None:
+    """The rig's last word, next to its port file (``<port file>.final``, JSON, written atomically): when it
+    stopped, its last torque reference [N m] and since when [s]. The times are CLOCK_MONOTONIC, which is
+    system-wide on Linux, so a supervisor (or a test) can compare them with its own clock."""
+    final = {"stopped": time.monotonic(), "torque_ref": rig.physics.torque_ref,
+             "torque_ref_since": rig.torque_ref_since, "last_drive": rig._last_drive}
+    log.info("virtual rig: stopped; %s", final)
+    if port_file is None:
+        return
+    path = Path(str(port_file) + ".final")
+    try:
+        tmp = Path(str(path) + ".tmp")
+        tmp.write_text(json.dumps(final))
+        os.replace(tmp, path)
+    except OSError as exc:  # the folder was removed under us (the parent's clean-up): nothing left to tell
+        log.debug("virtual rig: final state not written to %s: %s", path, exc)
 
 
 class RigControl:

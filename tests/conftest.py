@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 
 # The suite neither reads nor fills a user's persistent JAX compilation cache (results never depend on what an
-# earlier run left there; CI starts from a fresh clone): set before windcontrol (and with it JAX) is imported.
-# Subprocesses of the tests inherit it. tests/test_startup.py checks the cache itself in temporary folders.
-os.environ["WINDCONTROL_CACHE_DIR"] = "off"
+# earlier run left there; CI starts from a fresh clone). It uses a fresh one of its own, made empty for this
+# session and removed at its end, shared with the subprocesses it starts (the CLI, the emulator, campaign workers),
+# so a computation compiled once in the session is not compiled again by the next process or the next closure of
+# the same program. Set before windcontrol (and with it JAX) is imported. WINDCONTROL_TEST_CACHE=off runs the
+# suite with no cache at all. tests/test_startup.py checks the cache itself in temporary folders.
+if os.environ.get("WINDCONTROL_TEST_CACHE", "").strip().lower() == "off":
+    os.environ["WINDCONTROL_CACHE_DIR"] = "off"
+else:
+    _cache = tempfile.mkdtemp(prefix="windcontrol-test-jax-cache-")
+    os.environ["WINDCONTROL_CACHE_DIR"] = _cache
+    atexit.register(shutil.rmtree, _cache, True)
 
 import pytest  # noqa: E402
 

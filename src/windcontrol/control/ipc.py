@@ -89,6 +89,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field, replace
+from functools import partial
 from types import SimpleNamespace
 from typing import Any
 
@@ -320,6 +321,11 @@ def _orbit(p: IPCParams, v: Array, z: Array) -> tuple[Array, Array]:
     return x_end, traj
 
 
+#: the orbits evaluated outside a Newton step (compiled once per shape, not re-traced per call)
+_law_orbit_jit = jax.jit(_law_orbit)
+_orbit_jit = jax.jit(_orbit)
+
+
 @jax.jit
 def _law_orbit_newton_step(p: IPCParams, v: Array, x0: Array, law: tuple[Array, Array, Array, Array]
                            ) -> tuple[Array, Array]:
@@ -343,7 +349,7 @@ def _closed_loop_orbit(p: IPCParams, wind: float, x0: np.ndarray, law: tuple[Any
         if not np.all(np.isfinite(np.asarray(z))):
             break
         if np.max(np.abs(np.asarray(r)) / np.maximum(np.abs(np.asarray(z)), 1.0)) <= tol:
-            _, (traj, us) = _law_orbit(p, jnp.float64(wind), z, law)
+            _, (traj, us) = _law_orbit_jit(p, jnp.float64(wind), z, law)
             return np.asarray(traj), np.asarray(us)
     raise DesignError(f"feedforward: expected a periodic closed-loop orbit within {max_iterations} Newton steps, "
                       f"found a residual of {np.max(np.abs(np.asarray(r))):.3g}")
@@ -431,7 +437,7 @@ def _solve_orbit(plant: Plant, turbine: Any, wind: float, tol: float, max_iterat
     else:
         raise DesignError(f"periodic_trim: expected a periodic trim within {max_iterations} Newton steps, found a "
                           f"residual of {np.max(np.abs(np.asarray(r))):.3g}")
-    _, traj = _orbit(p, jnp.float64(wind), z)
+    _, traj = _orbit_jit(p, jnp.float64(wind), z)
     return np.asarray(traj), float(z[7]), w
 
 
@@ -615,12 +621,36 @@ def _solve_law(method: str, p: IPCParams, wind: float, w: float, Q: np.ndarray, 
     return K, uff, res.S[None], 0, None
 
 
+@partial(jax.jit, static_argnums=4)
+def _riccati_revolution(coeffs: tuple[Array, ...], P: Array, lam: Array, h: Array, substeps: int
+                        ) -> tuple[Array, Array, Array, Array]:
+    """One revolution of :func:`_periodic_riccati`'s backward RK4 (``lax.scan`` over the steps j = N … 1, fine
+    index 2j ~ ψ at step j, nodes 2j, 2j − 1, 2j − 2); returns P, λ at ψ = 0 and P(ψ_i), λ(ψ_i) on the n_psi grid."""
+    A, BRB, Q, Qr, Bs = coeffs
+    n_fine = A.shape[0]
+    n_steps = n_fine // 2
+
+    def rhs(P, lam, k):  # d(P, λ)/d(−t)
+        return (A[k].T @ P + P @ A[k] - P @ BRB[k] @ P + Q,
+                (A[k] - BRB[k] @ P).T @ lam + Qr[k] - P @ Bs[k])
+
+    def step(z, j):
+        idx = {0.0: (2 * j) % n_fine, 0.5: 2 * j - 1, 1.0: 2 * j - 2}  # fine index of each RK4 stage node
+        P, lam = rk4(lambda c, zz: rhs(zz[0], zz[1], idx[c]), z, h)
+        P = 0.5 * (P + P.T)
+        return (P, lam), (P, lam)
+
+    (P, lam), (Pj, lamj) = jax.lax.scan(step, (P, lam), jnp.arange(n_steps, 0, -1))
+    # step j's result is ψ sample (j − 1)/substeps when (j − 1) % substeps == 0: rows N−1−(j−1) of the scan output
+    keep = jnp.arange(0, n_steps, substeps)  # j − 1 = 0, substeps, …
+    return P, lam, Pj[n_steps - 1 - keep], lamj[n_steps - 1 - keep]
+
+
 def _periodic_riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, w: float, Qr: np.ndarray,
                       Bs: np.ndarray, st: _Settings, warm: Any) -> tuple[np.ndarray, np.ndarray, int]:
     """Backward RK4 of −Ṗ = AᵀP + PA − PBR⁻¹BᵀP + Q and −λ̇ = (A − BR⁻¹BᵀP)ᵀλ + Q r − P B s on the fine grid
     (index 2j at step j) until both are periodic; P(ψ_j), λ(ψ_j) on the n_psi grid and the revolutions."""
     n_psi, substeps = st.n_psi, st.substeps
-    n_fine = n_psi * 2 * substeps
     Ri = np.linalg.inv(R)
     BRB = np.einsum("kij,jl,kml->kim", B, Ri, B)
     h = (_TWO_PI / w) / (n_psi * substeps)  # time per RK4 step [s]
@@ -632,21 +662,12 @@ def _periodic_riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
                           f"substeps={substeps}); raise substeps or n_psi")
     forced = bool(np.any(Qr != 0.0) or np.any(Bs != 0.0))
 
-    def rhs(P, lam, k):  # d(P, λ)/d(−t)
-        return (A[k].T @ P + P @ A[k] - P @ BRB[k] @ P + Q,
-                (A[k] - BRB[k] @ P).T @ lam + Qr[k] - P @ Bs[k])
-
     P, lam = (P0, np.zeros(10)) if warm is None else (warm[0].copy(), warm[1].copy())
-    Ps, lams = np.zeros((n_psi, 10, 10)), np.zeros((n_psi, 10))
+    coeffs = tuple(jnp.asarray(a) for a in (A, BRB, Q, Qr, Bs))
     for revolution in range(1, st.max_revolutions + 1):
-        P_start, lam_start = P.copy(), lam.copy()
-        for j in range(n_psi * substeps, 0, -1):  # backward from ψ = 2π to 0; fine index 2j ~ ψ at step j
-            idx = {0.0: (2 * j) % n_fine, 0.5: 2 * j - 1, 1.0: 2 * j - 2}  # fine index of each RK4 stage node
-            P, lam = rk4(lambda c, z, idx=idx: rhs(z[0], z[1], idx[c]), (P, lam), h)
-            P = 0.5 * (P + P.T)
-            if (j - 1) % substeps == 0:
-                Ps[(j - 1) // substeps] = P
-                lams[(j - 1) // substeps] = lam
+        P_start, lam_start = P, lam
+        P, lam, Ps, lams = (np.asarray(a) for a in _riccati_revolution(coeffs, jnp.asarray(P), jnp.asarray(lam),
+                                                                      jnp.float64(h), substeps))
         if not (np.all(np.isfinite(P)) and np.all(np.isfinite(lam))):
             raise DesignError("periodic_lqr: the Riccati differential equation diverged")
         # λ ~ P r: changes below 1e-9 of max|P| (per unit offset) are round-off of a (near) zero forcing

@@ -1,5 +1,5 @@
 """Benchmark: the cyclic-pitch comparison (issue 13) — design times and the study figures of
-:func:`windcontrol.control.ipc.compare_cyclic` for each feed-forward variant and plant.
+:func:`windcontrol.tuning.cyclic.compare_cyclic` for each feed-forward variant and plant.
 
     .venv/bin/python benchmarks/bench_cyclic.py [--quick]
 
@@ -8,7 +8,7 @@ non-linear run with metrics over its second half, plus the closed-loop periodic 
 Rows: feedback only (``feedforward="none"``) and the default closed-loop feed-forward; the latter also without tilt
 and at half the shear and shadow (``--quick`` skips these two). Deterministic (seeded initial deviations).
 
-Then the designs in turbulent sheared wind (:func:`ipc.turbulent_loads`: Kaimal classes C and A at 16 m/s, 4 seeded
+Then the designs in turbulent sheared wind (:func:`cyclic.turbulent_loads`: Kaimal classes C and A at 16 m/s, 4 seeded
 200 s records, the last 180 s) for both variants and the three plants (``--quick``: the default plant, class C).
 """
 
@@ -25,6 +25,7 @@ import numpy as np
 import windcontrol  # noqa: F401  (float64)
 from windcontrol.control import ipc
 from windcontrol.models.turbine import load_turbine
+from windcontrol.tuning import cyclic
 
 _METHODS = ("periodic", "sampled", "averaged", "collective")
 
@@ -50,7 +51,7 @@ def _row(tag: str, out: dict) -> None:
 def _turbulent_rows(tag: str, designs: dict, plant, tb, classes: tuple[str, ...]) -> None:
     for tc in classes:
         t0 = time.perf_counter()
-        m = ipc.turbulent_loads(designs, plant, tb, turbulence_class=tc)["metrics"]
+        m = cyclic.turbulent_loads(designs, plant, tb, turbulence_class=tc)["metrics"]
         wall = time.perf_counter() - t0
         a = m["periodic"]
         cells = []
@@ -83,10 +84,10 @@ def main() -> None:
             getattr(ipc, f"{k}_lqr")(plant, tb, 16.0, feedforward=ff)
             print(f"| {k}, feedforward={ff} | {time.perf_counter() - t0:.2f} |")
     print("\n| comparison | figure |\n|---|---|")
-    fb = ipc.compare_cyclic(tb, 16.0, duration=30.0, feedforward="none", plant=plant)
+    fb = cyclic.compare_cyclic(tb, 16.0, duration=30.0, feedforward="none", plant=plant)
     _row("feedback only, tilt 5°", fb)
     t0 = time.perf_counter()
-    out = ipc.compare_cyclic(tb, 16.0, duration=30.0, plant=plant)
+    out = cyclic.compare_cyclic(tb, 16.0, duration=30.0, plant=plant)
     wall = time.perf_counter() - t0
     _row("closed-loop ff, tilt 5°", out)
     print(f"| closed-loop ff: compare_cyclic wall time | {wall:.1f} s |")
@@ -97,7 +98,7 @@ def main() -> None:
     if not args.quick:
         for tag, pl in (("tilt 0", ipc.ipc_plant(tb, tilt=0.0)),
                         ("half shear/shadow", ipc.ipc_plant(tb, shear=0.1, shear_h=0.025, shadow=0.05))):
-            o = ipc.compare_cyclic(tb, 16.0, duration=30.0, plant=pl)
+            o = cyclic.compare_cyclic(tb, 16.0, duration=30.0, plant=pl)
             _row(f"closed-loop ff, {tag}", o)
             variants[tag] = (pl, o["designs"])
     classes = ("C",) if args.quick else ("C", "A")

@@ -61,15 +61,6 @@ _EXEMPT: dict[tuple[str, str], str] = {
         "a campaign writes its report through the plotting layer",
     ("windcontrol.campaign", "windcontrol.report"):
         "a campaign writes its report",
-    # -- upward imports of issue 25, each removed from this list when fixed --
-    ("windcontrol.models.turbine", "windcontrol.linear"): "issue 25: Turbine.summary linearises",
-    ("windcontrol.models.hydraulic", "windcontrol.sim.sensors"): "issue 25: sensors live in sim/",
-    ("windcontrol.ident.cli_support", "windcontrol.plotting"): "issue 25: the identify application is in ident/",
-    ("windcontrol.ident.cli_support", "windcontrol.report"): "issue 25: the identify application is in ident/",
-    ("windcontrol.control.pitch", "windcontrol.sim"): "issue 25: optimize_pid/evaluate_pid simulate",
-    ("windcontrol.control.pitch", "windcontrol.analysis"): "issue 25: evaluate_pid counts rainflow DELs",
-    ("windcontrol.control.ipc", "windcontrol.sim"): "issue 25: turbulent_loads/compare_cyclic simulate",
-    ("windcontrol.control.ipc", "windcontrol.analysis"): "issue 25: turbulent_loads counts rainflow DELs",
 }
 
 

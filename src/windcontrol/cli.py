@@ -70,6 +70,7 @@ def turbine_cmd(
     provenance comments); `windcontrol turbine PATH.fst --json` shows a deck directly.
     """
     from windcontrol import openfast_cli
+    from windcontrol.linear.summary import turbine_summary
     from windcontrol.models.turbine import load_turbine
 
     if name_or_path == "import":
@@ -83,7 +84,7 @@ def turbine_cmd(
     if openfast_cli.is_deck(name_or_path):
         s = openfast_cli.deck_summary(name_or_path, cp=cp, discon=discon, allow_floating=allow_floating)
     else:
-        s = load_turbine(name_or_path, variant=variant).summary()
+        s = turbine_summary(load_turbine(name_or_path, variant=variant))
     if as_json:
         _print_json(s)
         return
@@ -111,10 +112,11 @@ def demo_cmd(
     out: Annotated[Path, typer.Option(help="Output folder of the study report.")] = Path("demo-out"),
 ) -> None:
     """The main job: shipped turbines, then Novak's 1995 identify → design → compare study."""
+    from windcontrol.linear.summary import turbine_summary
     from windcontrol.models.turbine import list_turbines, load_turbine
 
     for name in list_turbines():
-        _print_turbine(load_turbine(name).summary())
+        _print_turbine(turbine_summary(load_turbine(name)))
     try:
         from windcontrol.studies import novak1995  # noqa: F401
     except ImportError:
@@ -233,7 +235,7 @@ def identify_cmd(
     """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures.
     ``--model greybox`` fits the physical two-mass parameters instead (estimates ± std, 95 % intervals,
     correlations, flags)."""
-    from windcontrol.ident.cli_support import identify_from_file
+    from windcontrol.identify_cli import identify_from_file
 
     _output_files(("--report", report))
     if model.strip().lower() == "greybox":
@@ -959,7 +961,8 @@ def loads_cmd(
 
         ctrl = baseline_controller(t, dt=0.01)
     elif controller == "pid-opt":
-        from windcontrol.control.pitch import PIDGains, optimize_pid, wind_scheduled_pid
+        from windcontrol.control.pitch import PIDGains, wind_scheduled_pid
+        from windcontrol.tuning.pid import optimize_pid
 
         if gains is not None:
             try:

@@ -1,5 +1,7 @@
 """The computation behind ``windcontrol identify``: load a record, fit the requested model, and return a
-JSON-ready summary (the CLI only formats it)."""
+JSON-ready summary (the CLI only formats it); optionally an HTML report. It sits in the CLI layer, beside
+``cli.py``, because the report draws with ``plotting`` and ``report`` (DESIGN's layers; formerly
+``windcontrol.ident.cli_support``)."""
 
 from __future__ import annotations
 
@@ -7,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from windcontrol.errors import ConfigError, DataError
-from windcontrol.ident.data import IdData, load_csv, load_parquet
+from windcontrol.errors import ConfigError
+from windcontrol.ident.data import IdData, load_record
 from windcontrol.ident.polynomial import ARMAX, ARX, BJ, OE
 from windcontrol.ident.subspace import N4SID
 from windcontrol.ident.validation import aic, compare, fpe, residual_test
@@ -46,18 +48,6 @@ def parse_model_spec(spec: str):
         raise ConfigError(f"model {spec!r}: expected {required} to {len(fields)} orders ({','.join(fields)}), "
                           f"found {len(values)}")
     return cls(**dict(zip(fields, values, strict=False)))
-
-
-def _load(path: str | Path, input: str, output: str, dt: float | None, time: str | None,
-          closed_loop: bool) -> IdData:
-    suffix = Path(path).suffix.lower()
-    if suffix == ".csv":
-        loader = load_csv
-    elif suffix in (".parquet", ".pq"):
-        loader = load_parquet
-    else:
-        raise DataError(f"data file {str(path)!r}: expected a .csv or .parquet file, found suffix {suffix!r}")
-    return loader(path, input, output, dt=dt, time=time, closed_loop=closed_loop)
 
 
 def summarize(model: object, data: IdData, spec: str) -> dict:
@@ -124,7 +114,7 @@ def identify_from_file(path: str | Path, input: str, output: str, dt: float | No
     est = parse_model_spec(model)
     if dt is not None and not (np.isfinite(dt) and dt > 0):
         raise ConfigError(f"dt: expected a positive sample time [s], found {dt}")
-    data = _load(path, input, output, dt, time, closed_loop).detrend("constant")
+    data = load_record(path, input, output, dt, time, closed_loop).detrend("constant")
     est.fit(data)
     out = summarize(est, data, model)
     if report is not None:

@@ -40,18 +40,19 @@ def import_turbine(fst: str | Path, out: str | Path | None, cp: str | Path | Non
 
 def deck_summary(fst: str | Path, cp: str | Path | None = None, discon: str | Path | None = None,
                  allow_floating: bool = False) -> dict[str, Any]:
-    """``Turbine.summary()`` of a deck plus its ``provenance``."""
+    """:func:`~windcontrol.linear.summary.turbine_summary` of a deck plus its ``provenance``."""
     from windcontrol.io.openfast import load_openfast_turbine
+    from windcontrol.linear.summary import turbine_summary
 
     t = load_openfast_turbine(fst, cp_table=cp, discon=discon, allow_floating=allow_floating)
-    return {**t.summary(), "provenance": dict(t.provenance)}
+    return {**turbine_summary(t), "provenance": dict(t.provenance)}
 
 
 def identify_from_openfast(path: str | Path, input: str, output: str, model: str, closed_loop: bool,
                            report: Path | None) -> dict:
     """``windcontrol identify`` on an OpenFAST ``.out``/``.outb``: ``input``/``output`` are OpenFAST channel names
     (``GenTq``, ``GenSpeed``) or windcontrol glossary names, in SI after reading."""
-    from windcontrol.ident.cli_support import identify_from_file
+    from windcontrol.identify_cli import identify_from_file
     from windcontrol.io.openfast import read_openfast_output
 
     res = read_openfast_output(path)

@@ -14,12 +14,13 @@ import scipy.optimize
 
 from windcontrol.control import ipc
 from windcontrol.errors import ConfigError, DataError, DesignError
+from windcontrol.tuning.cyclic import compare_cyclic, turbulent_loads
 
 
 @pytest.fixture(scope="module")
 def cyclic(nrel5mw):
     """The comparison as shipped: every design with the closed-loop periodic feed-forward (the default)."""
-    return ipc.compare_cyclic(nrel5mw, 16.0, duration=30.0)
+    return compare_cyclic(nrel5mw, 16.0, duration=30.0)
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +57,7 @@ def _lifted_forced_optimum(plant, turbine, wind, n_steps):
     no Riccati equation, no costate. Returns the mean cost rate [1/s]."""
     A, B, x_ref, _, w = ipc.linear_periodic(plant, turbine, wind, n_steps, "sheared")
     r = ipc.periodic_trim(plant, turbine, wind, n_steps)[0] - x_ref[None]
-    Q, R = ipc._weights(plant, None)
+    Q, R = ipc.lq_weights(plant, None)
     n, m, T = 10, 3, 2 * math.pi / w
     h = T / n_steps
     rows = _zoh_lift(A, B, h)
@@ -82,7 +83,7 @@ def _lifted_periodic_riccati(plant, turbine, wind, n_steps, inflow="sheared"):
     ``n_steps`` steps, lifted to a time-invariant system x_{k+1} = Φ x_k + Γ U_k (U_k all inputs of the revolution)
     with the revolution's quadratic cost (incl. the x–U cross term), solved by scipy's DARE."""
     A, B, _, _, w = ipc.linear_periodic(plant, turbine, wind, n_steps, inflow)
-    Q, R = ipc._weights(plant, None)
+    Q, R = ipc.lq_weights(plant, None)
     n, m, h = 10, 3, 2 * math.pi / w / n_steps
     rows = _zoh_lift(A, B, h)
     qq, ss, rr = np.zeros((n, n)), np.zeros((n, n_steps * m)), np.kron(np.eye(n_steps), R) * h
@@ -307,7 +308,7 @@ def test_turbulent_loads_periodic_and_sampled_alike_averaged_slightly_worse(cycl
     *lower* than (a)'s here (seen −1.0 %: it attenuates the deterministic 1P a little more, at more duty, see
     above), so the ordering holds for the RMS and the criterion, not for every load measure."""
     plant = ipc.ipc_plant(nrel5mw)
-    r = ipc.turbulent_loads(cyclic["designs"], plant, nrel5mw)
+    r = turbulent_loads(cyclic["designs"], plant, nrel5mw)
     m = r["metrics"]
     a, b, c, col = m["periodic"], m["sampled"], m["averaged"], m["collective"]
     assert r["seeds"] == (0, 1, 2, 3) and a["rms_moment"].shape == (4,)
@@ -339,7 +340,7 @@ def test_turbulent_loads_feedback_only_order_periodic_sampled_averaged(feedback_
     study's records 1–4. The m = 10 DEL is not asserted: on these records it orders the same way (+0.06 % /
     +0.27 %), but on records 1–4 (c)'s is 0.16 % below (a)'s — a statistic of the few largest cycles."""
     plant, d = feedback_only
-    m = ipc.turbulent_loads(d, plant, nrel5mw)["metrics"]
+    m = turbulent_loads(d, plant, nrel5mw)["metrics"]
     for q in ("rms_moment", "cost"):
         a, b, c = (m[k][q].mean() for k in ("periodic", "sampled", "averaged"))
         assert a < b < c < 1.02 * a, q
@@ -358,7 +359,7 @@ def test_turbulent_loads_errors(cyclic, nrel5mw):
                     ({"turbulence_class": "Z"}, "turbulence_class")):
         args = {"designs": {"periodic": d["periodic"]}, **kw}
         with pytest.raises(ConfigError, match=msg):
-            ipc.turbulent_loads(args.pop("designs"), plant, nrel5mw, **args)
+            turbulent_loads(args.pop("designs"), plant, nrel5mw, **args)
 
 def test_rotor_as_sensor_recovers_shear(cyclic):
     """V_s (horizontal) and V_c (vertical) from the blade-root moments of the collective run, against the 1P

@@ -10,7 +10,7 @@ import pytest
 
 from windcontrol.errors import ConfigError, DataError
 from windcontrol.ident import ARX, N4SID
-from windcontrol.ident.cli_support import identify_from_file, parse_model_spec
+from windcontrol.identify_cli import identify_from_file, parse_model_spec
 
 
 @pytest.fixture(scope="module")

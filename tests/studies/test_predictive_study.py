@@ -165,12 +165,12 @@ def test_quick_settings_are_valid_and_smaller():
 
 
 def test_pid_is_optimised_on_the_comparison_criterion(study):
-    """The PID comes from control.pitch.optimize_pid with the regulation criterion's terms (speed error and tower
+    """The PID comes from tuning.pid.optimize_pid with the regulation criterion's terms (speed error and tower
     motion, nothing else), on a tuning record other than the evaluation's; its optimised cost is no worse than the
     pole-placement PI it starts from (the optimiser keeps the best point, and the start is in its population)."""
     res, _ = study
     p = res.pid
-    assert p["method"].startswith("control.pitch.optimize_pid")
+    assert p["method"].startswith("tuning.pid.optimize_pid")
     assert p["weights"] == {"tower": 1.0, "blade": 0.0, "speed": 1.0, "pitch_rate": 0.0, "power": 0.0}
     assert p["tuning_seeds"] == [103] and res.settings.seed == 3  # seed + 100: not the evaluation record
     assert p["cost"] <= p["cost_pole_placement"] + 1e-12

@@ -46,18 +46,7 @@ __all__ = [
 ]
 
 from windcontrol.control.lqr_mimo import MIMOLQR, MIMOLQRSettings, mimo_lqr  # noqa: E402
-from windcontrol.control.pitch import (  # noqa: E402
-    CostWeights,
-    PIDGains,
-    PIDOptimisation,
-    WindScheduledPID,
-    evaluate_pid,
-    optimize_pid,
-    pole_placement_pi,
-    rollout,
-    smooth_del,
-    wind_scheduled_pid,
-)
+from windcontrol.control.pitch import PIDGains, WindScheduledPID, pole_placement_pi, wind_scheduled_pid  # noqa: E402
 from windcontrol.control.supervisor import (  # noqa: E402
     SupervisedController,
     SupervisorSettings,
@@ -69,8 +58,7 @@ from windcontrol.control.yaw import YawController, YawSettings, yaw_plant, yaw_t
 
 __all__ += [
     "MIMOLQR", "MIMOLQRSettings", "mimo_lqr",
-    "CostWeights", "PIDGains", "PIDOptimisation", "WindScheduledPID", "evaluate_pid", "optimize_pid",
-    "pole_placement_pi", "rollout", "smooth_del", "wind_scheduled_pid",
+    "PIDGains", "WindScheduledPID", "pole_placement_pi", "wind_scheduled_pid",
     "SupervisedController", "SupervisorSettings", "supervised", "supervisor_trace", "transitions_from_result",
     "YawController", "YawSettings", "yaw_plant", "yaw_trace",
 ]

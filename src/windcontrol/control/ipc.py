@@ -72,10 +72,11 @@ design model both tilted): A(ψ) varies by ~5 % of its largest entry (~3 % witho
 ~1 % apart in 1P p2p; (c), more aggressive at equal weights, has ~4.5 % lower 1P p2p at 0.5 % more duty, and at
 *equal duty* (on (a)'s traced load/duty trade-off) +0.5 % (sign not robust: +0.3 % without tilt, −0.3 % at half
 the shear). The source found (c) slightly worse; here all three are within ~1 % by every measure, because the
-model's periodic content is small. In turbulent sheared wind (:func:`turbulent_loads`, Kaimal records uniform
-over the rotor), where the feedback gains matter, the source's feedback-only designs order (a) < (b) < (c) on the
-RMS root moment and on the criterion (a few tenths of a per cent, at equal duty for (c); the m = 10 DEL mostly
-too, but not on every set of records); with the feed-forward, (c)'s RMS root moment is above (a)'s and (b)'s
+model's periodic content is small. In turbulent sheared wind
+(:func:`windcontrol.tuning.cyclic.turbulent_loads`, Kaimal records uniform over the rotor), where the feedback
+gains matter, the source's feedback-only designs order (a) < (b) < (c) on the RMS root moment and on the
+criterion (a few tenths of a per cent, at equal duty for (c); the m = 10 DEL mostly too, but not on every set of
+records); with the feed-forward, (c)'s RMS root moment is above (a)'s and (b)'s
 within a fraction of it, but (c)'s DEL (m = 10) is lower (it attenuates the deterministic 1P a little more).
 Consistent over records only for long ones (200 s). At the 16 m/s trim pitch (~11.6°) the table's c_T falls
 with λ, so the tilted rotor's advancing blade (ψ_i = π/2) carries *less* thrust: the tilt's 1P partly offsets
@@ -90,7 +91,6 @@ import logging
 import math
 from dataclasses import dataclass, field, replace
 from functools import partial
-from types import SimpleNamespace
 from typing import Any
 
 import jax
@@ -104,18 +104,18 @@ from windcontrol.models.plant import Plant, rk4
 
 __all__ = ["IPCParams", "ipc_plant", "IPCDesign", "PeriodicGainController", "linear_periodic", "periodic_lqr",
            "sampled_lqr", "averaged_lqr", "collective_lqr", "blade_load_metrics", "estimate_shear",
-           "wind_harmonics", "fit_shear", "linear_lq_cost", "forced_lq_cost", "orbit_metrics", "compare_cyclic",
-           "turbulent_loads",
-           "periodic_trim", "IPC_WEIGHTS", "DEFAULT_TILT"]
+           "wind_harmonics", "fit_shear", "linear_lq_cost", "forced_lq_cost", "orbit_metrics", "lq_weights",
+           "stage_cost", "check_inflow", "check_feedforward", "periodic_trim", "IPC_WEIGHTS", "DEFAULT_TILT",
+           "STATE_NAMES", "INPUT_NAMES", "OUTPUT_NAMES"]
 
 Array = jax.Array
 _log = logging.getLogger(__name__)
 _TWO_PI = 2.0 * math.pi
-_STATES = ("azimuth", "omega_r", "pitch_1", "pitch_2", "pitch_3", "flap_1", "flap_2", "flap_3", "flap_rate_1",
-           "flap_rate_2", "flap_rate_3")
-_INPUTS = ("pitch_cmd_1", "pitch_cmd_2", "pitch_cmd_3")
-_OUTPUTS = ("omega_r", "root_moment_1", "root_moment_2", "root_moment_3", "wind_blade_1", "wind_blade_2",
-            "wind_blade_3")
+STATE_NAMES = ("azimuth", "omega_r", "pitch_1", "pitch_2", "pitch_3", "flap_1", "flap_2", "flap_3", "flap_rate_1",
+               "flap_rate_2", "flap_rate_3")
+INPUT_NAMES = ("pitch_cmd_1", "pitch_cmd_2", "pitch_cmd_3")
+OUTPUT_NAMES = ("omega_r", "root_moment_1", "root_moment_2", "root_moment_3", "wind_blade_1", "wind_blade_2",
+                "wind_blade_3")
 IPC_WEIGHTS = {"omega": 0.05, "moment": 2.0e5, "pitch": math.radians(1.0)}
 
 
@@ -238,7 +238,7 @@ def ipc_plant(turbine: Any, *, shear: float = 0.2, shear_h: float = 0.05, shadow
                   2 * flap_zeta * math.sqrt(k * flap_mass), r_c_ratio * tp.radius, turbine.hub_height, shear, shear_h,
                   shadow, shadow_width, float(tilt))
     su = ("rad", "rad/s", "rad", "rad", "rad", "m", "m", "m", "m/s", "m/s", "m/s")
-    return Plant(f"{turbine.name}/ipc", p, _ipc_f, _ipc_h, _STATES, _INPUTS, ("wind",), _OUTPUTS, su,
+    return Plant(f"{turbine.name}/ipc", p, _ipc_f, _ipc_h, STATE_NAMES, INPUT_NAMES, ("wind",), OUTPUT_NAMES, su,
                  ("rad",) * 3, ("m/s",), ("rad/s", "N m", "N m", "N m", "m/s", "m/s", "m/s"))
 
 
@@ -459,7 +459,8 @@ def _trim(plant: Plant, turbine: Any, wind: float) -> tuple[np.ndarray, np.ndarr
 _INFLOWS = ("uniform", "sheared")
 
 
-def _check_inflow(inflow: str) -> str:
+def check_inflow(inflow: str) -> str:
+    """``inflow`` if it names a design model ("uniform" or "sheared"), else ConfigError."""
     if inflow not in _INFLOWS:
         raise ConfigError(f"inflow: expected one of {_INFLOWS}, found {inflow!r}")
     return inflow
@@ -477,7 +478,7 @@ def linear_periodic(plant: Plant, turbine: Any, wind: float, n_psi: int, inflow:
     wind V, with the Jacobians evaluated there (the blade-local winds V_i(ψ) and the tilt enter, the state does not
     vary with ψ). The periodic trim includes the tilt.
     """
-    _check_inflow(inflow)
+    check_inflow(inflow)
     if inflow == "uniform":
         xbar, u, w = _trim(plant, turbine, wind)
         X = np.repeat(xbar[None], n_psi, axis=0)
@@ -496,7 +497,16 @@ def _jacobians_on_grid(p: IPCParams, wind: float, X: np.ndarray, U: np.ndarray) 
     return np.asarray(A), np.asarray(B)
 
 
-def _weights(plant: Plant, weights: dict[str, float] | None) -> tuple[np.ndarray, np.ndarray]:
+def lq_weights(plant: Plant, weights: dict[str, float] | None) -> tuple[np.ndarray, np.ndarray]:
+    """The design weights Q (10, 10), R (3, 3) of the criterion (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*):
+    inverse squares of the acceptable rotor-speed deviation [rad/s], root moment [N m] and pitch [rad] of
+    :data:`IPC_WEIGHTS`, overridden by ``weights`` (keys among those; positive finite values).
+
+    Raises
+    ------
+    ConfigError
+        An unknown key or a non-positive value (named).
+    """
     w = dict(IPC_WEIGHTS)
     for k, v in (weights or {}).items():
         if k not in w:
@@ -521,7 +531,9 @@ def _check_n(n_psi: int, name: str = "n_psi") -> int:
 _FEEDFORWARDS = ("none", "trim", "closed-loop")
 
 
-def _check_feedforward(feedforward: str, inflow: str) -> str:
+def check_feedforward(feedforward: str, inflow: str) -> str:
+    """``feedforward`` if it is a variant ("none", "trim", "closed-loop") the ``inflow`` model allows, else
+    ConfigError."""
     if feedforward not in _FEEDFORWARDS:
         raise ConfigError(f"feedforward: expected one of {_FEEDFORWARDS}, found {feedforward!r}")
     if feedforward != "none" and inflow != "sheared":
@@ -683,8 +695,8 @@ def _design(method: str, plant: Plant, turbine: Any, wind: float, weights: dict[
     """The design by ``method`` with the ``feedforward`` variant (see :func:`periodic_lqr`)."""
     _check_n(st.n_psi)
     _check_n(st.n_samples, "n_samples")
-    ff = _check_feedforward(feedforward, _check_inflow(inflow))
-    Q, R = _weights(plant, weights)
+    ff = check_feedforward(feedforward, check_inflow(inflow))
+    Q, R = lq_weights(plant, weights)
     p = plant.params
     if inflow == "uniform":
         xref, u, w = _trim(plant, turbine, wind)
@@ -790,8 +802,8 @@ class PeriodicGainController:
     dt: float
     params: tuple[Array, Array, Array, Array, Array]  # K table, x trim, u trim, (pitch_min, pitch_max, rate), u_ff
     design: IPCDesign = field(repr=False)
-    measurement_names: tuple[str, ...] = _STATES
-    command_names: tuple[str, ...] = _INPUTS
+    measurement_names: tuple[str, ...] = STATE_NAMES
+    command_names: tuple[str, ...] = INPUT_NAMES
 
     @classmethod
     def from_design(cls, design: IPCDesign, plant: Plant, dt: float = 0.01, rate_max: float = math.radians(10.0)
@@ -970,7 +982,7 @@ def linear_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, x0: Any, *,
     if not (isinstance(revolutions, int) and revolutions >= 1):
         raise ConfigError(f"revolutions: expected an integer >= 1, found {revolutions!r}")
     A, B, _, _, w = linear_periodic(plant, turbine, design.wind, n_fine, design.inflow if inflow is None else inflow)
-    Q, R = _weights(plant, weights)
+    Q, R = lq_weights(plant, weights)
     K = _gains_on_grid(design, n_fine)
     Acl = A - np.einsum("kij,kjl->kil", B, K)
     L = Q + np.einsum("kji,jl,klm->kim", K, R, K)
@@ -1019,7 +1031,7 @@ def forced_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, *, weights: di
         raise ConfigError(f"n_fine: expected an even integer >= 8, found {n_fine!r}")
     A, B, x_ref, u_ref, w = linear_periodic(plant, turbine, design.wind, n_fine, "sheared")
     X = periodic_trim(plant, turbine, design.wind, n_fine)[0]
-    Q, R = _weights(plant, weights)
+    Q, R = lq_weights(plant, weights)
     K = _gains_on_grid(design, n_fine)
     # δ = x̄ − x̄*(ψ): δ̇ = (A − BK) δ + B v(ψ),  v = u_d − β* − K (x̄* − x̄_d);  y = δ + x̄* − x̄_ref,  u − β* = v − Kδ
     v = ((design.u_trim - u_ref)[None] + _table_on_grid(design.u_ff, n_fine)
@@ -1057,7 +1069,8 @@ def orbit_metrics(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dic
     root moments [N m], pitch duty mean|β̇| [rad/s] — and ``cost``, the time-mean of the design criterion
     (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*) with ``weights`` [1/s] (the non-linear counterpart of
     :func:`forced_lq_cost`; (a) with ``feedforward="closed-loop"`` is a stationary point of it). Deterministic:
-    no transient, no sampling; the discrete controller of :func:`compare_cyclic` comes within ~1 % of it.
+    no transient, no sampling; the discrete controller of :func:`windcontrol.tuning.cyclic.compare_cyclic` comes
+    within ~1 % of it.
 
     Raises
     ------
@@ -1076,171 +1089,12 @@ def orbit_metrics(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dic
         amp.append(_p2p_1p(m[:, i], psi + _TWO_PI * i / 3, wt))
         p2p.append(float(m[:, i].max() - m[:, i].min()))
         duty.append(float(np.sum(wt * np.abs(U[:, i] - X[:, 1 + i])) / p.pitch_tau))
-    Q, R = _weights(plant, weights)
-    cost = float(np.sum(wt * _stage_cost(X - design.x_trim[None], U - design.u_trim[None], Q, R)))
+    Q, R = lq_weights(plant, weights)
+    cost = float(np.sum(wt * stage_cost(X - design.x_trim[None], U - design.u_trim[None], Q, R)))
     return {"p2p_1p": float(np.mean(amp)), "p2p": float(np.mean(p2p)), "pitch_duty": float(np.mean(duty)),
             "cost": cost}
 
 
-def _stage_cost(y: np.ndarray, v: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+def stage_cost(y: np.ndarray, v: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
     """yᵀQy + vᵀRv per sample of state deviations ``y`` (..., 10) and input deviations ``v`` (..., 3)."""
     return np.einsum("...i,ij,...j->...", y, Q, y) + np.einsum("...i,ij,...j->...", v, R, v)
-
-
-def turbulent_loads(designs: dict[str, IPCDesign], plant: Plant, turbine: Any, *, duration: float = 200.0,
-                    t_from: float = 20.0, seeds: tuple[int, ...] = (0, 1, 2, 3), turbulence_class: str = "C",
-                    dt: float = 0.01, wohler: float = 10.0, rate_max: float = math.radians(10.0),
-                    weights: dict[str, float] | None = None) -> dict[str, Any]:
-    """The designs in turbulent sheared wind: every law runs on the same seeded Kaimal hub-wind records (common
-    random numbers, one batched simulation) with the plant's shear, tower shadow and tilt on top.
-
-    The hub wind of :func:`windcontrol.models.wind.kaimal_batch` (mean: the designs' wind; IEC class
-    ``turbulence_class``) is uniform over the rotor: the blades see the shear's 1P plus the record, not the 1P of
-    rotationally sampled turbulence, so the figures are for the feedback's turbulence response and the deterministic
-    1P together. Controller as in :func:`compare_cyclic` (10 ms, pitch rate limited to ``rate_max``); every
-    run starts from the first design's trim (ψ = 0).
-
-    Returns
-    -------
-    dict: ``metrics`` {name: {``rms_moment`` [N m] (std of the out-of-plane root moment), ``del_moment`` [N m]
-    (damage-equivalent load range, Wöhler exponent ``wohler``, 1 Hz equivalent cycles), ``pitch_duty`` mean|β̇|
-    [rad/s], ``pitch_rms`` std of β [rad] (each averaged over the blades), ``speed_rms`` std of ω [rad/s],
-    ``cost``: the time-mean of the design criterion (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*) with
-    ``weights`` (as :func:`orbit_metrics`, here along the turbulent run) [1/s]; each of shape (len(seeds),), over
-    t ≥ ``t_from``}}, ``seeds``, ``wind`` (the records) and ``results`` (the batched
-    SimResult, scenario index p·S + s for design p and seed s).
-
-    Raises
-    ------
-    ConfigError
-        No designs, or designs for different winds; ``t_from`` not in [0, duration); no seeds; a non-positive
-        ``duration``, ``dt``, ``wohler`` or ``rate_max``; an unknown turbulence class (named).
-    """
-    from windcontrol.analysis.fatigue import damage_equivalent_load
-    from windcontrol.errors import require_positive
-    from windcontrol.models.wind import kaimal_batch
-    from windcontrol.sim import simulate_batch
-
-    if not designs:
-        raise ConfigError("designs: expected at least one IPCDesign, found none")
-    winds = {float(d.wind) for d in designs.values()}
-    if len(winds) != 1:
-        raise ConfigError(f"designs: expected designs for one mean wind, found {sorted(winds)} m/s")
-    require_positive(SimpleNamespace(duration=duration, dt=dt, wohler=wohler, rate_max=rate_max),
-                     ("duration", "dt", "wohler", "rate_max"))
-    if not (isinstance(t_from, int | float) and 0.0 <= t_from < duration):
-        raise ConfigError(f"t_from: expected a start of the evaluation in [0, duration = {duration:g}) s, "
-                          f"found {t_from!r}")
-    seeds = tuple(seeds)
-    if not seeds:
-        raise ConfigError("seeds: expected at least one wind seed, found none")
-    mean = winds.pop()
-    names = list(designs)
-    ctrls = [PeriodicGainController.from_design(designs[k], plant, dt, rate_max) for k in names]
-    wind = kaimal_batch(mean, duration, dt, seeds, hub_height=turbine.hub_height, turbulence_class=turbulence_class)
-    x0, u0 = ctrls[0].initial_plant_state(plant, mean)
-    log = [*_STATES[1:], *_INPUTS, "root_moment_1", "root_moment_2", "root_moment_3"]
-    Q, R = _weights(plant, weights)
-    res = simulate_batch(plant, ctrls[0], wind, duration=duration, dt_plant=dt, controller_params=[c.params for c in
-                         ctrls], common_random_numbers=True, x0=x0, u0=u0, log=log)
-    sel = np.asarray(res.time) >= t_from
-    window = float(np.sum(sel)) * dt
-    n_s = len(seeds)
-    metrics = {}
-    for p, k in enumerate(names):
-        rows = slice(p * n_s, (p + 1) * n_s)
-        m = np.stack([np.asarray(res[f"root_moment_{i}"])[rows][:, sel] for i in (1, 2, 3)])  # (3, S, n)
-        X = np.stack([np.asarray(res[n])[rows][:, sel] for n in _STATES[1:]], axis=-1)  # (S, n, 10)
-        U = np.stack([np.asarray(res[n])[rows][:, sel] for n in _INPUTS], axis=-1)  # (S, n, 3)
-        b = np.moveaxis(X[..., 1:4], -1, 0)  # (3, S, n)
-        cost = _stage_cost(X - designs[k].x_trim, U - designs[k].u_trim, Q, R)
-        dels = np.array([[damage_equivalent_load(m[i, j], wohler, duration=window) for j in range(n_s)]
-                         for i in range(3)])
-        metrics[k] = {"rms_moment": m.std(axis=2).mean(axis=0), "del_moment": dels.mean(axis=0),
-                      "pitch_duty": (np.abs(np.diff(b, axis=2)).mean(axis=2) / dt).mean(axis=0),
-                      "pitch_rms": b.std(axis=2).mean(axis=0),
-                      "speed_rms": X[..., 0].std(axis=1), "cost": cost.mean(axis=1)}
-    return {"metrics": metrics, "seeds": seeds, "wind": wind, "results": res}
-
-
-_DUTY_SCALES = (0.94, 1.0, 1.06)  # pitch-weight scales of the (a) designs that trace its load/duty trade-off
-
-
-def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, dt: float = 0.01,
-                   weights: dict[str, float] | None = None, n_psi: int = 72, plant: Plant | None = None,
-                   n_initial: int = 8, seed: int = 0, inflow: str = "sheared", feedforward: str = "closed-loop"
-                   ) -> dict[str, Any]:
-    """Collective vs cyclic (a) periodic, (b) sampled, (c) averaged LQR in steady sheared wind with tower shadow
-    and rotor up-tilt (``plant``'s; default :func:`ipc_plant` with the turbine's or 5° tilt), all designed on the
-    ``inflow`` model (:func:`linear_periodic`; the simulated plant is always the sheared one) with the same
-    ``feedforward`` (see :func:`periodic_lqr`; ``"none"`` for ``inflow="uniform"``).
-
-    Returns
-    -------
-    dict: ``metrics`` {method: blade_load_metrics over the second half of the non-linear run, plus ``lq_cost``:
-    the mean of the design's quadratic criterion along that forced run (speed, root-moment and pitch deviations from
-    trim, normalised) [-], ``linear_cost`` (n_initial,): :func:`linear_lq_cost` on the sheared linear model
-    about the constant-pitch trim (the one the ``"none"``/``"trim"`` gains are designed on) from
-    ``n_initial`` seeded initial deviations (normal, std 0.05 rad/s, 1°, 0.1 m, 0.2 m/s for speed, pitch, flap,
-    flap rate) [-], and ``forced_cost``: :func:`forced_lq_cost` (on the sheared linear model) [1/s]},
-    ``results`` {method: SimResult},
-    ``orbit``: :func:`orbit_metrics` (the non-linear periodic steady state), and for (b) and (c)
-    ``excess_1p_at_equal_duty``: their orbit's 1P p2p over that of (a) at the *same* pitch duty, minus 1 [-] —
-    (a)'s load/duty trade-off traced by designs with the pitch weight scaled by 0.94, 1 and 1.06 and interpolated
-    quadratically (the designs differ in aggressiveness at equal weights, so the raw p2p mixes load reduction and
-    pitch effort); ``trade_off`` holds those (a) points},
-    ``results`` {method: SimResult},
-    ``designs``, ``shear_true`` (V_s, V_c) [m/s], ``shear_estimate`` (from the collective run) [m/s] and
-    ``initial_deviations`` (n_initial, 10) [SI].
-    """
-    from windcontrol.sim import simulate
-
-    plant = plant or ipc_plant(turbine)
-    kw = {"weights": weights, "n_psi": n_psi, "inflow": _check_inflow(inflow),
-          "feedforward": _check_feedforward(feedforward, inflow)}
-    designs = {"collective": collective_lqr(plant, turbine, wind, **kw),
-               "periodic": periodic_lqr(plant, turbine, wind, **kw),
-               "sampled": sampled_lqr(plant, turbine, wind, **kw),
-               "averaged": averaged_lqr(plant, turbine, wind, **kw)}
-    results, metrics = {}, {}
-    ctrls = {k: PeriodicGainController.from_design(d, plant, dt) for k, d in designs.items()}
-    x0, u0 = ctrls["collective"].initial_plant_state(plant, wind)
-    log = ["azimuth", "omega_r", "pitch_1", "pitch_2", "pitch_3", "root_moment_1", "root_moment_2", "root_moment_3"]
-    w = dict(IPC_WEIGHTS, **(weights or {}))
-    kq = plant.params.r_c * plant.params.flap_stiffness
-    xs = designs["collective"].x_trim
-    for k, c in ctrls.items():
-        r = simulate(plant, c, wind, duration=duration, dt_plant=dt, x0=x0, u0=u0, log=log)
-        results[k] = r
-        metrics[k] = blade_load_metrics(r, 0.5 * duration)
-        sel = r.time >= 0.5 * duration
-        j = ((r["omega_r"][sel] - xs[0]) / w["omega"]) ** 2
-        for i in range(3):
-            j = j + ((r[f"root_moment_{i + 1}"][sel] - kq * xs[4 + i]) / w["moment"]) ** 2
-            j = j + ((r[f"pitch_{i + 1}"][sel] - xs[1 + i]) / w["pitch"]) ** 2
-        metrics[k]["lq_cost"] = float(np.mean(j))
-    scale = np.array([0.05, *[math.radians(1.0)] * 3, *[0.1] * 3, *[0.2] * 3])
-    X0 = np.random.default_rng(seed).normal(size=(n_initial, 10)) * scale
-    for k, d in designs.items():
-        metrics[k]["linear_cost"] = linear_lq_cost(d, plant, turbine, X0, weights=weights)
-        metrics[k]["forced_cost"] = forced_lq_cost(d, plant, turbine, weights=weights)
-    for k, d in designs.items():
-        metrics[k]["orbit"] = orbit_metrics(d, plant, turbine, weights=weights)
-    trade = []
-    for sc in _DUTY_SCALES:
-        d = designs["periodic"] if sc == 1.0 else periodic_lqr(plant, turbine, wind, **dict(kw, weights=dict(
-            w, pitch=w["pitch"] * sc)))
-        trade.append(metrics["periodic"]["orbit"] if sc == 1.0 else orbit_metrics(d, plant, turbine, weights=weights))
-    duties = np.array([t["pitch_duty"] for t in trade])
-    coef = np.polyfit(duties, [t["p2p_1p"] for t in trade], 2)
-    for k in ("sampled", "averaged"):
-        o = metrics[k]["orbit"]
-        if not duties.min() <= o["pitch_duty"] <= duties.max():
-            _log.warning("compare_cyclic: the %s design's pitch duty %.4g rad/s lies outside (a)'s traced range "
-                         "%.4g-%.4g rad/s; its equal-duty comparison is extrapolated", k, o["pitch_duty"],
-                         duties.min(), duties.max())
-        metrics[k]["excess_1p_at_equal_duty"] = float(o["p2p_1p"] / np.polyval(coef, o["pitch_duty"]) - 1.0)
-    _, vs, vc = wind_harmonics(plant, wind)
-    est = estimate_shear(results["collective"], plant, turbine, wind, 0.5 * duration)
-    return {"metrics": metrics, "results": results, "designs": designs, "shear_true": (vs, vc),
-            "shear_estimate": est, "initial_deviations": X0, "trade_off": trade}

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from windcontrol.errors import ConfigError, DataError
+from windcontrol.ident.data import load_record
 from windcontrol.ident.disturbance import KINDS, TwoMassLinearParams, two_mass_linear_plant
 from windcontrol.ident.greybox import GreyBox
 
@@ -83,15 +84,13 @@ def greybox_from_file(path: str | Path, input: str, output: str, *, turbine: str
     -------
     dict with ``estimates`` rows (estimate, std, 95 % interval, flag), ``correlation``, ``flags``, ``noise``.
     """
-    from windcontrol.ident.cli_support import _load
-
     names = parse_free(free)
     if noise not in ("disturbance", "kalman", "none"):
         raise ConfigError(f"noise: expected 'disturbance', 'kalman' or 'none', found {noise!r}")
     if dt is not None and not (np.isfinite(dt) and dt > 0):
         raise ConfigError(f"dt: expected a positive sample time [s], found {dt}")
     guess, op = _initial_guess(turbine, variant, wind)
-    data = _load(path, input, output, dt, time, closed_loop).detrend("constant")
+    data = load_record(path, input, output, dt, time, closed_loop).detrend("constant")
     dist = parse_disturbance(disturbance) if noise == "disturbance" else None
     if data.n_samples * data.dt <= 2 * burn_in:
         raise DataError(f"data: expected a record longer than twice the burn-in ({2 * burn_in:g} s), found "

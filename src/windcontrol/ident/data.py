@@ -16,7 +16,7 @@ import scipy.signal
 
 from windcontrol.errors import DataError
 
-__all__ = ["IdData", "load_csv", "load_parquet", "from_frame"]
+__all__ = ["IdData", "load_csv", "load_parquet", "load_record", "from_frame"]
 
 
 def _as_2d(a: object, name: str) -> np.ndarray:
@@ -289,3 +289,22 @@ def load_parquet(path: str | Path, input: Sequence[str] | str, output: Sequence[
     """Load a Parquet file; columns are selected by name (see `from_frame`)."""
     return from_frame(_read(path, "parquet"), input, output, dt=dt, time=time, excitation=excitation,
                       closed_loop=closed_loop)
+
+
+def load_record(path: str | Path, input: str, output: str, dt: float | None, time: str | None,
+                closed_loop: bool) -> IdData:
+    """Load a CSV (``.csv``) or Parquet (``.parquet``, ``.pq``) record by its suffix (see `load_csv`).
+
+    Raises
+    ------
+    DataError
+        Another suffix (named), or the loaders' errors.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        loader = load_csv
+    elif suffix in (".parquet", ".pq"):
+        loader = load_parquet
+    else:
+        raise DataError(f"data file {str(path)!r}: expected a .csv or .parquet file, found suffix {suffix!r}")
+    return loader(path, input, output, dt=dt, time=time, closed_loop=closed_loop)

@@ -33,3 +33,7 @@ __all__ += [
 from windcontrol.linear.operating import OperatingSchedule, check_winds, operating_schedule, rated_wind  # noqa: E402
 
 __all__ += ["OperatingSchedule", "check_winds", "operating_schedule", "rated_wind"]
+
+from windcontrol.linear.summary import turbine_summary  # noqa: E402
+
+__all__ += ["turbine_summary"]

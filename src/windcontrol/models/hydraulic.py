@@ -353,7 +353,7 @@ class CraneSpec:
 
     def sensors(self) -> dict[str, Any]:
         """Sensor models for the measured signals ``p1``, ``p2`` [Pa] and ``angle`` [rad] (noise per file)."""
-        from windcontrol.sim.sensors import Sensor
+        from windcontrol.models.sensors import Sensor
 
         s = self.spec.sensors
         return {"p1": Sensor(noise_std=s.pressure_noise), "p2": Sensor(noise_std=s.pressure_noise),

@@ -490,26 +490,6 @@ class Turbine:
                 raise ConfigError(f"{k}: expected a finite non-negative number, found {v!r}")
         return replace(self, params=replace(self.params, **changes))
 
-    def summary(self) -> dict[str, Any]:
-        """JSON-ready summary: name, geometry, cp_max, tsr_opt, k_opt (both sides), drive-train modes."""
-        from windcontrol.linear import linearize, modes
-
-        plant = self.plant("two_mass", aero=False)
-        ss = linearize(plant, jnp.zeros(3), jnp.zeros(1), jnp.zeros(1))
-        osc = modes(ss).oscillatory()
-        p = self.params
-        return {
-            "name": self.name, "variant": self.variant, "variants": list(self.variants),
-            "description": self.description, "rotor_radius": p.radius, "gearbox_ratio": p.gearbox_ratio,
-            "rho": p.rho, "hub_height": self.hub_height, "cp_max": self.cp_max, "tsr_opt": self.tsr_opt,
-            "k_opt_lss": self.k_opt, "k_opt_hss": self.k_opt_hss, "J_t": p.J_t, "J_g": p.J_g, "K_s": p.K_s,
-            "B_s": p.B_s, "rated_power": self.spec.operation.rated_power,
-            "rated_rotor_speed": self.spec.operation.rated_rotor_speed,
-            "antiresonance_rad_s": math.sqrt(p.K_s / p.J_t),
-            "modes": [{"wn_rad_s": float(w), "zeta": float(z)} for w, z in zip(osc.wn, osc.zeta, strict=True)],
-            "assumed": list(self.assumed), "source": str(self.source),
-        }
-
 
 # ------------------------------------------------------------------------------------------------------
 # Loading

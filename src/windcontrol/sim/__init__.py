@@ -18,7 +18,7 @@ from windcontrol.sim.engine import (
     wind_samples,
 )
 from windcontrol.sim.result import SimResult
-from windcontrol.sim.sensors import Sensor, SensorSet, pulse_tachometer
+from windcontrol.models.sensors import Sensor, SensorSet, pulse_tachometer
 from windcontrol.sim.stepping import Stepper, simulate_stepping
 
 __all__ = ["ActuatorLimits", "BatchPlan", "LoopState", "OpenLoop", "SimResult", "Sensor", "SensorSet", "Stepper",

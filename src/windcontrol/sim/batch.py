@@ -27,7 +27,7 @@ from windcontrol.sim.engine import (
     wind_samples,
 )
 from windcontrol.sim.result import SimResult
-from windcontrol.sim.sensors import Sensor
+from windcontrol.models.sensors import Sensor
 
 __all__ = ["BatchPlan", "execute_batch", "plan_batch", "simulate_batch"]
 

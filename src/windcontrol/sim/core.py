@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 
 from windcontrol.models.plant import INTEGRATORS, Plant
-from windcontrol.sim.sensors import Sensor, SensorSet, SensorStructure, measure
+from windcontrol.models.sensors import Sensor, SensorSet, SensorStructure, measure
 
 __all__ = ["LoopInputs", "LoopOutput", "LoopSpec", "LoopState", "actuate", "advance_period", "controller_step",
            "log_sources", "measure_signals", "pick_signals", "rk4_step_interp", "rollout", "run_loop",

@@ -48,7 +48,7 @@ from windcontrol.sim.core import (
     split_log,
 )
 from windcontrol.sim.result import SimResult
-from windcontrol.sim.sensors import Sensor, SensorSet
+from windcontrol.models.sensors import Sensor, SensorSet
 
 __all__ = ["ActuatorLimits", "OpenLoop", "simulate", "signal_names", "rk4_step_interp",
            "wind_samples"]

@@ -38,7 +38,7 @@ from windcontrol.sim.core import (
 )
 from windcontrol.sim.engine import ActuatorLimits, BakedParams, prepare_run, unbaked
 from windcontrol.sim.result import SimResult
-from windcontrol.sim.sensors import Sensor
+from windcontrol.models.sensors import Sensor
 
 __all__ = ["Stepper", "simulate_stepping"]
 

@@ -1,6 +1,6 @@
 """Predictive and adaptive control study (SPEC §4.3, Bottasso): NMPC vs the reference LQR on an extreme operating
 gust; RAPC vs the reference LQR and the baseline PID in nominal and off-design (iced-rotor or air-density)
-conditions; cyclic pitch (see :func:`windcontrol.control.ipc.compare_cyclic`).
+conditions; cyclic pitch (see :func:`windcontrol.tuning.cyclic.compare_cyclic`).
 
 The off-design plant is the full turbine plant with its cp (and optionally ct) table scaled, the way ice accretion
 degrades the airfoils, or with another air density; the controllers keep the nominal reduced model.
@@ -210,7 +210,7 @@ def _run_rapc(plant: Any, ctrl: mpc.RAPCController, w: Any, duration: float, dt_
 def optimised_pid(turbine: Turbine, *, v_mean: float = 16.0, duration: float = 60.0, seeds: Any = (101, 102),
                   de_popsize: int = 5, de_maxiter: int = 6, local_maxiter: int = 15) -> tuple[Any, Any]:
     """Bottasso's wind-scheduled PID optimised on the comparison's criterion with the package's optimiser
-    (:func:`windcontrol.control.pitch.optimize_pid`: differential evolution, then L-BFGS-B on exact gradients).
+    (:func:`windcontrol.tuning.pid.optimize_pid`: differential evolution, then L-BFGS-B on exact gradients).
 
     The regulation error (:func:`regulation_error`) weighs the rotor-speed error and the tower-top motion; the
     optimiser's cost terms closest to it are its mean squared speed error and its tower fore-aft DEL (m = 4,
@@ -221,14 +221,16 @@ def optimised_pid(turbine: Turbine, *, v_mean: float = 16.0, duration: float = 6
 
     Returns
     -------
-    (controller :class:`~windcontrol.control.pitch.WindScheduledPID`, the :class:`PIDOptimisation`)
+    (controller :class:`~windcontrol.control.pitch.WindScheduledPID`,
+    the :class:`~windcontrol.tuning.pid.PIDOptimisation`)
     """
     from windcontrol.control import pitch
+    from windcontrol.tuning import pid
 
-    w = pitch.CostWeights(tower=1.0, blade=0.0, speed=1.0, pitch_rate=0.0, power=0.0)
-    opt = pitch.optimize_pid(turbine, [float(v_mean)], seeds=tuple(int(k) for k in seeds), duration=duration,
-                             discard=10.0, weights=w, de_popsize=de_popsize, de_maxiter=de_maxiter,
-                             local_maxiter=local_maxiter, compare_local=False, turbulence_class="B")
+    w = pid.CostWeights(tower=1.0, blade=0.0, speed=1.0, pitch_rate=0.0, power=0.0)
+    opt = pid.optimize_pid(turbine, [float(v_mean)], seeds=tuple(int(k) for k in seeds), duration=duration,
+                           discard=10.0, weights=w, de_popsize=de_popsize, de_maxiter=de_maxiter,
+                           local_maxiter=local_maxiter, compare_local=False, turbulence_class="B")
     return pitch.wind_scheduled_pid(turbine, opt.gains, dt=0.01), opt
 
 

@@ -7,7 +7,7 @@ The PID is Bottasso's wind-scheduled PID optimised with the package's optimiser
 (:func:`windcontrol.studies.predictive.optimised_pid`: differential evolution and gradient refinement on the
 regulation criterion the comparison uses), on other turbulence records than the evaluation's.
 
-The building blocks are :mod:`windcontrol.studies.predictive` and :func:`windcontrol.control.ipc.compare_cyclic`;
+The building blocks are :mod:`windcontrol.studies.predictive` and :func:`windcontrol.tuning.cyclic.compare_cyclic`;
 this module runs them at one size, judges the claims on the numbers, and writes ``report.html`` (figures from
 :mod:`windcontrol.plotting.predictive`), ``findings.csv``, the tables as CSV and ``results.json``.
 """
@@ -158,9 +158,10 @@ def _rapc(turbine: Any, s: PredictiveSettings, pid: Any, off_design: Any) -> tup
 
 def _cyclic(turbine: Any, s: PredictiveSettings) -> tuple[dict[str, Any], dict[str, Any]]:
     from windcontrol.control import ipc
+    from windcontrol.tuning import cyclic
 
     plant = ipc.ipc_plant(turbine)
-    out = ipc.compare_cyclic(turbine, s.cyclic_wind, duration=s.cyclic_duration, plant=plant)
+    out = cyclic.compare_cyclic(turbine, s.cyclic_wind, duration=s.cyclic_duration, plant=plant)
     m = out["metrics"]
     rows = []
     for k in ("collective", "periodic", "sampled", "averaged"):
@@ -176,7 +177,7 @@ def _cyclic(turbine: Any, s: PredictiveSettings) -> tuple[dict[str, Any], dict[s
                 "closed-loop feed-forward": out["designs"]}
     turb = []
     for variant, designs in variants.items():
-        tm = ipc.turbulent_loads(designs, plant, turbine, duration=s.turbulent_duration, seeds=seeds)["metrics"]
+        tm = cyclic.turbulent_loads(designs, plant, turbine, duration=s.turbulent_duration, seeds=seeds)["metrics"]
         a = tm["periodic"]
         for k, v in tm.items():
             row = {"variant": variant, "design": k, "RMS M [MN m]": float(v["rms_moment"].mean()) / 1e6,
@@ -345,7 +346,7 @@ def run(settings: PredictiveSettings, out: str | Path, progress: Callable[[str],
                                 seeds=tuple(s.seed + 100 + k for k in range(s.pid_seeds)), de_popsize=s.pid_de_popsize,
                                 de_maxiter=s.pid_de_maxiter, local_maxiter=s.pid_local_maxiter)
     st = opt.stages[0]
-    res.pid = {"method": "control.pitch.optimize_pid (differential evolution, then L-BFGS-B on exact gradients)",
+    res.pid = {"method": "tuning.pid.optimize_pid (differential evolution, then L-BFGS-B on exact gradients)",
                "weights": opt.weights._asdict(), "tuning_seeds": list(opt.seeds), "wind": float(opt.winds[0]),
                "factors_kp_ki_kd": opt.factors[0].tolist(), "cost": float(opt.cost[0]),
                "cost_pole_placement": float(opt.cost_reference[0]),

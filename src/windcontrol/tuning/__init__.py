@@ -1,0 +1,23 @@
+"""Design by simulation (DESIGN "Layers": above ``sim`` and ``analysis``): controllers designed or judged by running
+them in closed loop.
+
+* :mod:`windcontrol.tuning.pid` — the wind-scheduled pitch PID's gain optimisation (differential evolution, then
+  gradients through the simulator's core ``rollout``) and the comparison of gain tables on common turbulent winds;
+* :mod:`windcontrol.tuning.cyclic` — the cyclic-pitch designs of :mod:`windcontrol.control.ipc` compared in steady
+  sheared and in turbulent wind.
+"""
+
+from windcontrol.tuning.cyclic import compare_cyclic, turbulent_loads
+from windcontrol.tuning.pid import (
+    LOAD_SIGNALS,
+    CostWeights,
+    PIDOptimisation,
+    evaluate_pid,
+    optimize_pid,
+    rollout,
+    smooth_del,
+    turbine_limits,
+)
+
+__all__ = ["LOAD_SIGNALS", "CostWeights", "PIDOptimisation", "evaluate_pid", "optimize_pid", "rollout", "smooth_del",
+           "turbine_limits", "compare_cyclic", "turbulent_loads"]

@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/bench_cyclic.py [--quick]
 
 NREL 5-MW at 16 m/s, α = 0.2, κ = 0.05, tower shadow 0.1 / 0.25 rad, 5° up-tilt (the default plant), 30 s
-non-linear run with metrics over its second half, plus the closed-loop periodic orbit (:func:`ipc.orbit_metrics`).
+non-linear run with metrics over its second half, plus the closed-loop periodic orbit (:func:`cyclic.orbit_metrics`).
 Rows: feedback only (``feedforward="none"``) and the default closed-loop feed-forward; the latter also without tilt
 and at half the shear and shadow (``--quick`` skips these two). Deterministic (seeded initial deviations).
 
@@ -24,6 +24,8 @@ import numpy as np
 
 import windcontrol  # noqa: F401  (float64)
 from windcontrol.control import ipc
+from windcontrol.linear.periodic import periodic_trim
+from windcontrol.models.rotor import ipc_plant
 from windcontrol.models.turbine import load_turbine
 from windcontrol.tuning import cyclic
 
@@ -75,8 +77,8 @@ def main() -> None:
     print(f"# {time.strftime('%Y-%m-%d')} {platform.node()} {platform.processor() or platform.machine()} "
           f"cpus={os.cpu_count()}")
     tb = load_turbine("nrel5mw")
-    plant = ipc.ipc_plant(tb)
-    ipc.periodic_trim(plant, tb, 16.0)  # trim + compile outside the timings
+    plant = ipc_plant(tb)
+    periodic_trim(plant, tb, 16.0)  # trim + compile outside the timings
     print("| design (default plant) | wall time [s] |\n|---|---|")
     for ff in ("none", "closed-loop"):
         for k in _METHODS:
@@ -96,8 +98,8 @@ def main() -> None:
     print(f"| rotor as sensor V_s / V_c [m/s] (true {vs:.3f} / {vc:.3f}) | {es:.3f} / {ec:.3f} |")
     variants = {}
     if not args.quick:
-        for tag, pl in (("tilt 0", ipc.ipc_plant(tb, tilt=0.0)),
-                        ("half shear/shadow", ipc.ipc_plant(tb, shear=0.1, shear_h=0.025, shadow=0.05))):
+        for tag, pl in (("tilt 0", ipc_plant(tb, tilt=0.0)),
+                        ("half shear/shadow", ipc_plant(tb, shear=0.1, shear_h=0.025, shadow=0.05))):
             o = cyclic.compare_cyclic(tb, 16.0, duration=30.0, plant=pl)
             _row(f"closed-loop ff, {tag}", o)
             variants[tag] = (pl, o["designs"])

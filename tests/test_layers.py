@@ -11,6 +11,7 @@ function-local alike, since the upward ones hide inside functions).
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -64,6 +65,12 @@ _EXEMPT: dict[tuple[str, str], str] = {
 }
 
 
+@functools.cache
+def _tree(path: Path) -> ast.Module:
+    """The parsed file (each file is parsed once for all the tests here)."""
+    return ast.parse(path.read_text(), str(path))
+
+
 def _module_name(path: Path, root: Path, package: str) -> str:
     rel = path.relative_to(root).with_suffix("")
     parts = [package, *rel.parts]
@@ -80,7 +87,7 @@ def _imported_modules(path: Path, root: Path, package: str) -> list[tuple[int, s
     here = _module_name(path, root, package)
     base_parts = here.split(".") if _is_package(path) else here.split(".")[:-1]
     found = []
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    for node in ast.walk(_tree(path)):
         if isinstance(node, ast.Import):
             found += [(node.lineno, a.name) for a in node.names if a.name.split(".")[0] == package]
         elif isinstance(node, ast.ImportFrom):
@@ -183,7 +190,7 @@ def test_every_exemption_has_a_reason():
 
 def _matplotlib_imports(path: Path) -> list[int]:
     lines = []
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    for node in ast.walk(_tree(path)):
         if isinstance(node, ast.Import) and any(a.name.split(".")[0] == "matplotlib" for a in node.names):
             lines.append(node.lineno)
         elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "matplotlib":

@@ -14,7 +14,10 @@ import scipy.optimize
 
 from windcontrol.control import ipc
 from windcontrol.errors import ConfigError, DataError, DesignError
-from windcontrol.tuning.cyclic import compare_cyclic, turbulent_loads
+from windcontrol.estimation.shear import fit_shear
+from windcontrol.linear.periodic import linear_periodic, periodic_trim
+from windcontrol.models.rotor import ipc_plant, wind_harmonics
+from windcontrol.tuning.cyclic import compare_cyclic, forced_lq_cost, linear_lq_cost, orbit_metrics, turbulent_loads
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +30,7 @@ def cyclic(nrel5mw):
 def feedback_only(nrel5mw):
     """The four designs without feed-forward (their gains are those of ``feedforward="trim"`` too: both linearise
     about the constant-pitch trim), for the transient LQ criterion they minimise."""
-    plant = ipc.ipc_plant(nrel5mw)
+    plant = ipc_plant(nrel5mw)
     return plant, {m: getattr(ipc, f"{m}_lqr")(plant, nrel5mw, 16.0, feedforward="none")
                    for m in ("collective", "periodic", "sampled", "averaged")}
 
@@ -50,13 +53,13 @@ def _zoh_lift(A, B, h):
 
 
 def _lifted_forced_optimum(plant, turbine, wind, n_steps):
-    """Independent reference for the optimum of the forced linear problem (:func:`ipc.forced_lq_cost`): ZOH
+    """Independent reference for the optimum of the forced linear problem (:func:`forced_lq_cost`): ZOH
     discretisation of A(ψ), B(ψ) about the periodic trim over one revolution in ``n_steps`` steps, the periodicity
     δ_N = δ_0 eliminated, and the revolution's cost Σ h[(δ_j + r_j)ᵀQ(δ_j + r_j) + v_jᵀRv_j] (r the trim's offset
     from the set point) minimised over all n_steps·3 inputs as one linear least-squares problem (numpy's lstsq) —
     no Riccati equation, no costate. Returns the mean cost rate [1/s]."""
-    A, B, x_ref, _, w = ipc.linear_periodic(plant, turbine, wind, n_steps, "sheared")
-    r = ipc.periodic_trim(plant, turbine, wind, n_steps)[0] - x_ref[None]
+    A, B, x_ref, _, w = linear_periodic(plant, turbine, wind, n_steps, "sheared")
+    r = periodic_trim(plant, turbine, wind, n_steps)[0] - x_ref[None]
     Q, R = ipc.lq_weights(plant, None)
     n, m, T = 10, 3, 2 * math.pi / w
     h = T / n_steps
@@ -82,7 +85,7 @@ def _lifted_periodic_riccati(plant, turbine, wind, n_steps, inflow="sheared"):
     """Independent reference for P(ψ = 0): zero-order-hold discretisation of A(ψ), B(ψ) over one revolution in
     ``n_steps`` steps, lifted to a time-invariant system x_{k+1} = Φ x_k + Γ U_k (U_k all inputs of the revolution)
     with the revolution's quadratic cost (incl. the x–U cross term), solved by scipy's DARE."""
-    A, B, _, _, w = ipc.linear_periodic(plant, turbine, wind, n_steps, inflow)
+    A, B, _, _, w = linear_periodic(plant, turbine, wind, n_steps, inflow)
     Q, R = ipc.lq_weights(plant, None)
     n, m, h = 10, 3, 2 * math.pi / w / n_steps
     rows = _zoh_lift(A, B, h)
@@ -108,8 +111,8 @@ def test_periodic_trim_is_a_periodic_orbit(nrel5mw):
     azimuth with 1152 steps and the integrator's error); the azimuth-mean speed is rated (by construction, 1e-9).
     Discriminating: the uniform-wind trim started in the same sheared wind is far from periodic (flap deflection
     off by > 0.1 m after one revolution; the 1P flap amplitude is ~0.7 m)."""
-    plant = ipc.ipc_plant(nrel5mw)
-    X, beta, w = ipc.periodic_trim(plant, nrel5mw, 16.0, 8)
+    plant = ipc_plant(nrel5mw)
+    X, beta, w = periodic_trim(plant, nrel5mw, 16.0, 8)
     f = _f_numpy(plant)
     u = np.full(3, beta)
 
@@ -127,8 +130,8 @@ def test_periodic_trim_is_a_periodic_orbit(nrel5mw):
     for j in range(1, 8):
         tj = scipy.optimize.brentq(lambda t, j=j: sol.sol(t)[0] - 2 * math.pi * j / 8, 0.0, sol.t_events[0][0])
         np.testing.assert_allclose(sol.sol(tj)[1:] / scale, X[j] / scale, atol=1e-5)
-    assert ipc.periodic_trim(plant, nrel5mw, 16.0, 576)[0][:, 0].mean() == pytest.approx(w, rel=1e-9)
-    xu = ipc.linear_periodic(plant, nrel5mw, 16.0, 4, "uniform")[2]
+    assert periodic_trim(plant, nrel5mw, 16.0, 576)[0][:, 0].mean() == pytest.approx(w, rel=1e-9)
+    xu = linear_periodic(plant, nrel5mw, 16.0, 4, "uniform")[2]
     sol_u = run(xu)
     assert np.abs(sol_u.y_events[0][0][5:8] - xu[4:7]).max() > 0.1
 
@@ -138,10 +141,10 @@ def test_sheared_design_model_jacobians(nrel5mw):
     1e-6 of each state's scale; truncation + round-off ~1e-7 relative, tolerance 1e-5 of the largest entry) at
     three azimuths; B is the actuator's 1/τ_β (constant: the azimuth-dependent pitch sensitivities ∂F_i/∂β_i sit in
     A's pitch columns). Discriminating: the uniform-trim Jacobians differ by > 5 % somewhere (seen 18 %, ∂q̈/∂ω)."""
-    plant = ipc.ipc_plant(nrel5mw)
+    plant = ipc_plant(nrel5mw)
     n = 12
-    A, B, _, u, _ = ipc.linear_periodic(plant, nrel5mw, 16.0, n, "sheared")
-    X = ipc.periodic_trim(plant, nrel5mw, 16.0, n)[0]
+    A, B, _, u, _ = linear_periodic(plant, nrel5mw, 16.0, n, "sheared")
+    X = periodic_trim(plant, nrel5mw, 16.0, n)[0]
     f = _f_numpy(plant)
     scale = np.array([1.0, *[0.1] * 3, *[1.0] * 6])
     for j in (0, 5, 9):
@@ -155,7 +158,7 @@ def test_sheared_design_model_jacobians(nrel5mw):
         np.testing.assert_allclose(A[j], fd, atol=1e-5 * np.abs(fd).max())
     tau = plant.params.pitch_tau
     np.testing.assert_allclose(B[:, 1:4, :], np.broadcast_to(np.eye(3) / tau, (n, 3, 3)), rtol=1e-12)
-    Au = ipc.linear_periodic(plant, nrel5mw, 16.0, n, "uniform")[0]
+    Au = linear_periodic(plant, nrel5mw, 16.0, n, "uniform")[0]
     sc = np.abs(Au).max(axis=0)
     assert (np.abs(A - Au) / np.where(sc > 0, sc, 1.0)).max() > 0.05
 
@@ -186,11 +189,11 @@ def test_lq_cost_periodic_optimal_sampled_near_averaged_slightly_worse(feedback_
     plant, d = feedback_only
     scale = np.array([0.05, *[math.radians(1.0)] * 3, *[0.1] * 3, *[0.2] * 3])
     X0 = np.random.default_rng(0).normal(size=(8, 10)) * scale
-    cost = {k: ipc.linear_lq_cost(v, plant, nrel5mw, X0) for k, v in d.items()}
+    cost = {k: linear_lq_cost(v, plant, nrel5mw, X0) for k, v in d.items()}
     ja = cost["periodic"]
     np.testing.assert_allclose(ja, np.einsum("ni,ij,nj->n", X0, d["periodic"].P[0], X0), rtol=1e-3)
     a_uniform = ipc.periodic_lqr(plant, nrel5mw, 16.0, inflow="uniform", feedforward="none")
-    ju = ipc.linear_lq_cost(a_uniform, plant, nrel5mw, X0, inflow="sheared")
+    ju = linear_lq_cost(a_uniform, plant, nrel5mw, X0, inflow="sheared")
     for j in (cost["sampled"], cost["averaged"], cost["collective"], ju):
         assert np.all(j >= ja * (1 - 1e-3))
     assert np.sum(ju) / np.sum(ja) - 1 > 1e-3  # the uniform design really is a different law on this model
@@ -202,7 +205,7 @@ def test_lq_cost_periodic_optimal_sampled_near_averaged_slightly_worse(feedback_
 
 def test_trim_feedforward_is_the_forced_linear_optimum(feedback_only, nrel5mw):
     """(a) with ``feedforward="trim"`` (periodic Riccati + periodic costate about the constant-pitch trim) reaches
-    the optimum of the forced linear problem: its :func:`ipc.forced_lq_cost` equals the lifted least-squares optimum
+    the optimum of the forced linear problem: its :func:`forced_lq_cost` equals the lifted least-squares optimum
     over all input sequences (144 ZOH steps; O(h) discretisation, seen 4e-5 relative; 5e-4 tolerance). Every other
     law is above it: (b)/(c) with the same kind of feed-forward (seen +0.04 % / +0.11 %), the feedback-only (a)
     (seen 4.1x: the Riccati gains alone leave the periodic forcing unanswered)."""
@@ -212,17 +215,17 @@ def test_trim_feedforward_is_the_forced_linear_optimum(feedback_only, nrel5mw):
                                                                                         "sampled")}
     # the feed-forward leaves K alone (up to the Riccati tolerance: λ's convergence takes more revolutions; seen 5e-10)
     np.testing.assert_allclose(d["periodic"].K, d0["periodic"].K, rtol=0, atol=1e-7 * np.abs(d0["periodic"].K).max())
-    fa = ipc.forced_lq_cost(d["periodic"], plant, nrel5mw)
+    fa = forced_lq_cost(d["periodic"], plant, nrel5mw)
     assert fa == pytest.approx(opt, rel=5e-4)
-    assert ipc.forced_lq_cost(d["averaged"], plant, nrel5mw) > opt * (1 + 5e-4)
-    assert ipc.forced_lq_cost(d["sampled"], plant, nrel5mw) > fa
-    assert ipc.forced_lq_cost(d0["periodic"], plant, nrel5mw) > 3.0 * opt
+    assert forced_lq_cost(d["averaged"], plant, nrel5mw) > opt * (1 + 5e-4)
+    assert forced_lq_cost(d["sampled"], plant, nrel5mw) > fa
+    assert forced_lq_cost(d0["periodic"], plant, nrel5mw) > 3.0 * opt
 
 
 def test_closed_loop_feedforward_is_stationary_on_the_nonlinear_orbit(cyclic, feedback_only, nrel5mw):
     """With ``feedforward="closed-loop"`` (a) is re-linearised about its own closed-loop periodic orbit until its
     feed-forward settles (seen 5 iterations to 1.6e-9 rad); at that fixed point it satisfies the first-order
-    conditions of the non-linear periodic problem, so on the orbit's cost (:func:`ipc.orbit_metrics`, the design
+    conditions of the non-linear periodic problem, so on the orbit's cost (:func:`orbit_metrics`, the design
     criterion along the non-linear periodic steady state) it is below: the same design with the pitch weight scaled
     by 0.94 and 1.06 (seen +0.10 % / +0.05 %), (b) and (c) (+0.12 % / +0.10 %), the one-shot ``"trim"`` feed-forward
     (+1.0 %) and feedback only (3.9x). The orbit is deterministic (Newton shooting to 1e-10), so these sub-percent
@@ -237,8 +240,8 @@ def test_closed_loop_feedforward_is_stationary_on_the_nonlinear_orbit(cyclic, fe
     assert m["sampled"]["orbit"]["cost"] > ja and m["averaged"]["orbit"]["cost"] > ja
     plant, d0 = feedback_only
     trim = ipc.periodic_lqr(plant, nrel5mw, 16.0, feedforward="trim")
-    assert ipc.orbit_metrics(trim, plant, nrel5mw)["cost"] > ja * 1.002
-    assert ipc.orbit_metrics(d0["periodic"], plant, nrel5mw)["cost"] > 2.0 * ja
+    assert orbit_metrics(trim, plant, nrel5mw)["cost"] > ja * 1.002
+    assert orbit_metrics(d0["periodic"], plant, nrel5mw)["cost"] > 2.0 * ja
     assert np.abs(d.K - d0["periodic"].K).max() > 0.01 * np.abs(d0["periodic"].K).max()
 
 
@@ -307,7 +310,7 @@ def test_turbulent_loads_periodic_and_sampled_alike_averaged_slightly_worse(cycl
     the RMS against collective (seen ×2.1) and the m = 10 DEL (×1.9). What the test does not claim: (c)'s DEL is
     *lower* than (a)'s here (seen −1.0 %: it attenuates the deterministic 1P a little more, at more duty, see
     above), so the ordering holds for the RMS and the criterion, not for every load measure."""
-    plant = ipc.ipc_plant(nrel5mw)
+    plant = ipc_plant(nrel5mw)
     r = turbulent_loads(cyclic["designs"], plant, nrel5mw)
     m = r["metrics"]
     a, b, c, col = m["periodic"], m["sampled"], m["averaged"], m["collective"]
@@ -348,7 +351,7 @@ def test_turbulent_loads_feedback_only_order_periodic_sampled_averaged(feedback_
     assert m["collective"]["rms_moment"].mean() > 1.5 * m["periodic"]["rms_moment"].mean()
 
 def test_turbulent_loads_errors(cyclic, nrel5mw):
-    plant = ipc.ipc_plant(nrel5mw)
+    plant = ipc_plant(nrel5mw)
     d = cyclic["designs"]
     other = {"periodic": d["periodic"], "x": ipc.collective_lqr(plant, nrel5mw, 14.0, feedforward="none")}
     for kw, msg in (({"designs": {}}, "designs: expected at least one"),
@@ -375,27 +378,27 @@ def test_rotor_as_sensor_recovers_shear(cyclic):
 
 
 def test_cyclic_law_designed_on_the_estimated_shear(cyclic, nrel5mw):
-    """The rotor as a sensor, closed: :func:`ipc.fit_shear` turns the collective run's estimate (V_s, V_c) into a
+    """The rotor as a sensor, closed: :func:`fit_shear` turns the collective run's estimate (V_s, V_c) into a
     design model (α, κ fitted from a wrong start, α = 0.1, κ = 0), reproducing the estimate to 1e-8 m/s and the true
     α within 1 % and κ within 5 % (seen −0.16 % / +2.3 %: the estimate's own error). The closed-loop (a) designed on
     it and run on the true plant has an orbit cost within 0.1 % of the (a) designed on the truth (seen +0.008 %) —
     a third of feedback only's would already fail — and cuts the 1P p2p below 0.1x collective."""
-    truth = ipc.ipc_plant(nrel5mw)
+    truth = ipc_plant(nrel5mw)
     es, ec = cyclic["shear_estimate"]
-    fitted = ipc.fit_shear(ipc.ipc_plant(nrel5mw, shear=0.1, shear_h=0.0), 16.0, es, ec)
-    _, fs, fc = ipc.wind_harmonics(fitted, 16.0)
+    fitted = fit_shear(ipc_plant(nrel5mw, shear=0.1, shear_h=0.0), 16.0, es, ec)
+    _, fs, fc = wind_harmonics(fitted, 16.0)
     assert abs(fs - es) < 1e-8 and abs(fc - ec) < 1e-8
     assert fitted.params.shear == pytest.approx(0.2, rel=0.01)
     assert fitted.params.shear_h == pytest.approx(0.05, rel=0.05)
     d = ipc.periodic_lqr(fitted, nrel5mw, 16.0)
-    o = ipc.orbit_metrics(d, truth, nrel5mw)
+    o = orbit_metrics(d, truth, nrel5mw)
     m = cyclic["metrics"]
     assert o["cost"] == pytest.approx(m["periodic"]["orbit"]["cost"], rel=1e-3)
     assert o["p2p_1p"] < 0.1 * m["collective"]["orbit"]["p2p_1p"]
     with pytest.raises(DataError, match="vs, vc"):
-        ipc.fit_shear(truth, 16.0, float("nan"), 1.0)
+        fit_shear(truth, 16.0, float("nan"), 1.0)
     with pytest.raises(DataError, match="vc: expected a vertical 1P term"):
-        ipc.fit_shear(truth, 16.0, 0.5, -1.0)
+        fit_shear(truth, 16.0, 0.5, -1.0)
 
 
 def _rhs_reference(plant, x, u, v, tilt, old_formula=False):
@@ -427,8 +430,8 @@ def test_tilt_right_hand_side(nrel5mw):
     = 0.4 rad the tilted and untilted flap accelerations differ by > 1 % of the larger (the in-plane wind 1.4 m/s
     against ω r_c ≈ 56 m/s changes λ by ~2 %), and the advancing blade (ψ_i = π/2) differs from the retreating one
     (3π/2) in thrust with the sign of ∂c_T/∂λ of the table (tilt alone, no shear or shadow)."""
-    plant0 = ipc.ipc_plant(nrel5mw, tilt=0.0)
-    plant5 = ipc.ipc_plant(nrel5mw)
+    plant0 = ipc_plant(nrel5mw, tilt=0.0)
+    plant5 = ipc_plant(nrel5mw)
     assert plant5.params.tilt == pytest.approx(math.radians(5.0), rel=1e-15)
     x = np.array([0.4, 1.25, 0.21, 0.23, 0.22, 0.9, 0.7, 0.8, 0.1, -0.2, 0.05])
     u = np.array([0.2, 0.24, 0.22])
@@ -440,7 +443,7 @@ def test_tilt_right_hand_side(nrel5mw):
     # advancing vs retreating: blade 1 at ψ = π/2, then at 3π/2 (its flap acceleration is entry 8). The advancing
     # blade has the larger λ; its thrust is larger where c_T rises with λ (fine pitch 0) and smaller where it falls
     # (β = 0.22 rad, near the 16 m/s trim: c_T(λ) falls there in the NREL table, 0.199 -> 0.176 from λ 4.5 to 5)
-    flat = ipc.ipc_plant(nrel5mw, shear=0.0, shear_h=0.0, shadow=0.0)
+    flat = ipc_plant(nrel5mw, shear=0.0, shear_h=0.0, shadow=0.0)
     for beta, sign in ((0.0, 1.0), (0.22, -1.0)):
         xs = np.array([0.0, 1.25, *[beta] * 3, *[0.8] * 3, *[0.0] * 3])
         acc = [float(flat.derivatives_fn(jnp.asarray(np.concatenate([[ps], xs[1:]])), jnp.asarray(np.full(3, beta)),
@@ -451,26 +454,26 @@ def test_tilt_right_hand_side(nrel5mw):
 def test_uniform_wind_periodic_equals_averaged(nrel5mw):
     """Without shear, shadow and tilt the model is azimuth-invariant: the periodic Riccati solution is the steady
     one."""
-    plant = ipc.ipc_plant(nrel5mw, shear=0.0, shear_h=0.0, shadow=0.0, tilt=0.0)
+    plant = ipc_plant(nrel5mw, shear=0.0, shear_h=0.0, shadow=0.0, tilt=0.0)
     a = ipc.periodic_lqr(plant, nrel5mw, 16.0, n_psi=16)
     c = ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=16)
     np.testing.assert_allclose(a.K, c.K, rtol=1e-5, atol=1e-8 * np.abs(c.K).max())
     # and the periodic trim is the constant uniform-wind trim (the shooting's Newton tolerance is 1e-10)
     assert np.abs(a.u_ff).max() < 1e-9 and np.abs(c.u_ff).max() < 1e-9  # no offset to answer (round-off only)
-    X, beta, _ = ipc.periodic_trim(plant, nrel5mw, 16.0, 8)
-    xu = ipc.linear_periodic(plant, nrel5mw, 16.0, 4, "uniform")[2]
+    X, beta, _ = periodic_trim(plant, nrel5mw, 16.0, 8)
+    xu = linear_periodic(plant, nrel5mw, 16.0, 4, "uniform")[2]
     np.testing.assert_allclose(X, np.broadcast_to(xu, X.shape), rtol=1e-8, atol=1e-9)
     assert beta == pytest.approx(xu[1], rel=1e-8)
 
 
 def test_ipc_errors(nrel5mw):
     with pytest.raises(ConfigError, match="shear"):
-        ipc.ipc_plant(nrel5mw, shear=float("nan"))
+        ipc_plant(nrel5mw, shear=float("nan"))
     with pytest.raises(ConfigError, match="tilt"):
-        ipc.ipc_plant(nrel5mw, tilt=2.0)
+        ipc_plant(nrel5mw, tilt=2.0)
     with pytest.raises(ConfigError, match="flap_mass"):
-        ipc.ipc_plant(nrel5mw, flap_mass=0.0)
-    plant = ipc.ipc_plant(nrel5mw)
+        ipc_plant(nrel5mw, flap_mass=0.0)
+    plant = ipc_plant(nrel5mw)
     with pytest.raises(ConfigError, match="n_psi"):
         ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=2)
     with pytest.raises(ConfigError, match="weights"):
@@ -481,13 +484,13 @@ def test_ipc_errors(nrel5mw):
         ipc.averaged_lqr(plant, nrel5mw, 8.0)
     d = ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8, feedforward="none")
     with pytest.raises(ConfigError, match="x0"):
-        ipc.linear_lq_cost(d, plant, nrel5mw, np.zeros((2, 9)))
+        linear_lq_cost(d, plant, nrel5mw, np.zeros((2, 9)))
     with pytest.raises(ConfigError, match="n_fine"):
-        ipc.linear_lq_cost(d, plant, nrel5mw, np.zeros((2, 10)), n_fine=7)
+        linear_lq_cost(d, plant, nrel5mw, np.zeros((2, 10)), n_fine=7)
     with pytest.raises(ConfigError, match="inflow"):
         ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8, inflow="turbulent")
     with pytest.raises(ConfigError, match="n_fine"):
-        ipc.forced_lq_cost(d, plant, nrel5mw, n_fine=3)
+        forced_lq_cost(d, plant, nrel5mw, n_fine=3)
     with pytest.raises(ConfigError, match="feedforward"):
         ipc.averaged_lqr(plant, nrel5mw, 16.0, n_psi=8, feedforward="yes")
     with pytest.raises(ConfigError, match="feedforward.*inflow='uniform'"):

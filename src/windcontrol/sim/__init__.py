@@ -7,6 +7,7 @@
 ``Stepper`` call a plain-Python controller every controller sample. All return a :class:`SimResult`.
 """
 
+from windcontrol.models.sensors import Sensor, SensorSet, pulse_tachometer
 from windcontrol.sim.batch import BatchPlan, execute_batch, plan_batch, simulate_batch
 from windcontrol.sim.core import LoopState, rollout
 from windcontrol.sim.engine import (
@@ -18,7 +19,6 @@ from windcontrol.sim.engine import (
     wind_samples,
 )
 from windcontrol.sim.result import SimResult
-from windcontrol.models.sensors import Sensor, SensorSet, pulse_tachometer
 from windcontrol.sim.stepping import Stepper, simulate_stepping
 
 __all__ = ["ActuatorLimits", "BatchPlan", "LoopState", "OpenLoop", "SimResult", "Sensor", "SensorSet", "Stepper",

@@ -15,6 +15,7 @@ import numpy as np
 
 from windcontrol.errors import ConfigError
 from windcontrol.models.plant import Plant
+from windcontrol.models.sensors import Sensor
 from windcontrol.sim.core import LoopInputs
 from windcontrol.sim.engine import (
     ActuatorLimits,
@@ -27,7 +28,6 @@ from windcontrol.sim.engine import (
     wind_samples,
 )
 from windcontrol.sim.result import SimResult
-from windcontrol.models.sensors import Sensor
 
 __all__ = ["BatchPlan", "execute_batch", "plan_batch", "simulate_batch"]
 

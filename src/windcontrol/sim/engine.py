@@ -37,6 +37,7 @@ import numpy as np
 
 from windcontrol.errors import ConfigError, DataError, SimulationError
 from windcontrol.models.plant import Plant
+from windcontrol.models.sensors import Sensor, SensorSet
 from windcontrol.sim.core import (
     LoopInputs,
     LoopOutput,
@@ -48,7 +49,6 @@ from windcontrol.sim.core import (
     split_log,
 )
 from windcontrol.sim.result import SimResult
-from windcontrol.models.sensors import Sensor, SensorSet
 
 __all__ = ["ActuatorLimits", "OpenLoop", "simulate", "signal_names", "rk4_step_interp",
            "wind_samples"]

@@ -27,6 +27,7 @@ import numpy as np
 
 from windcontrol.errors import ConfigError, SimulationError
 from windcontrol.models.plant import Plant
+from windcontrol.models.sensors import Sensor
 from windcontrol.sim.core import (
     LoopInputs,
     LoopSpec,
@@ -38,7 +39,6 @@ from windcontrol.sim.core import (
 )
 from windcontrol.sim.engine import ActuatorLimits, BakedParams, prepare_run, unbaked
 from windcontrol.sim.result import SimResult
-from windcontrol.models.sensors import Sensor
 
 __all__ = ["Stepper", "simulate_stepping"]
 

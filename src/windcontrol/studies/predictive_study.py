@@ -158,9 +158,10 @@ def _rapc(turbine: Any, s: PredictiveSettings, pid: Any, off_design: Any) -> tup
 
 def _cyclic(turbine: Any, s: PredictiveSettings) -> tuple[dict[str, Any], dict[str, Any]]:
     from windcontrol.control import ipc
+    from windcontrol.models.rotor import ipc_plant
     from windcontrol.tuning import cyclic
 
-    plant = ipc.ipc_plant(turbine)
+    plant = ipc_plant(turbine)
     out = cyclic.compare_cyclic(turbine, s.cyclic_wind, duration=s.cyclic_duration, plant=plant)
     m = out["metrics"]
     rows = []

@@ -3,11 +3,19 @@ them in closed loop.
 
 * :mod:`windcontrol.tuning.pid` — the wind-scheduled pitch PID's gain optimisation (differential evolution, then
   gradients through the simulator's core ``rollout``) and the comparison of gain tables on common turbulent winds;
-* :mod:`windcontrol.tuning.cyclic` — the cyclic-pitch designs of :mod:`windcontrol.control.ipc` compared in steady
-  sheared and in turbulent wind.
+* :mod:`windcontrol.tuning.cyclic` — the cyclic-pitch designs of :mod:`windcontrol.control.ipc` evaluated on their
+  linear and orbit criteria and compared by simulation in steady sheared and in turbulent wind.
 """
 
-from windcontrol.tuning.cyclic import compare_cyclic, turbulent_loads
+from windcontrol.tuning.cyclic import (
+    blade_load_metrics,
+    compare_cyclic,
+    forced_lq_cost,
+    linear_lq_cost,
+    orbit_metrics,
+    stage_cost,
+    turbulent_loads,
+)
 from windcontrol.tuning.pid import (
     LOAD_SIGNALS,
     CostWeights,
@@ -20,4 +28,5 @@ from windcontrol.tuning.pid import (
 )
 
 __all__ = ["LOAD_SIGNALS", "CostWeights", "PIDOptimisation", "evaluate_pid", "optimize_pid", "rollout", "smooth_del",
-           "turbine_limits", "compare_cyclic", "turbulent_loads"]
+           "turbine_limits", "blade_load_metrics", "compare_cyclic", "forced_lq_cost", "linear_lq_cost",
+           "orbit_metrics", "stage_cost", "turbulent_loads"]

@@ -1,11 +1,9 @@
-"""The cyclic-pitch designs of :mod:`windcontrol.control.ipc` judged by simulation (SPEC §4.3, Bottasso): in steady
-sheared wind with tower shadow and rotor up-tilt (:func:`compare_cyclic`: collective vs (a) periodic, (b) sampled,
-(c) averaged LQR, with the linear and orbit criteria beside the non-linear runs) and in turbulent sheared wind
-(:func:`turbulent_loads`: every law on common seeded Kaimal records, one batched simulation).
-
-The designs, the controller and the simulation-free evaluations (:func:`~windcontrol.control.ipc.orbit_metrics`,
-:func:`~windcontrol.control.ipc.linear_lq_cost`, :func:`~windcontrol.control.ipc.forced_lq_cost`) stay in
-:mod:`windcontrol.control.ipc`.
+"""The cyclic-pitch designs of :mod:`windcontrol.control.ipc` evaluated (SPEC §4.3, Bottasso): on the transient
+criterion the Riccati gains minimise (:func:`linear_lq_cost`), on the forced linear problem (:func:`forced_lq_cost`),
+on the non-linear closed-loop periodic orbit (:func:`orbit_metrics`), and by simulation — in steady sheared wind with
+tower shadow and rotor up-tilt (:func:`compare_cyclic`: collective vs (a) periodic, (b) sampled, (c) averaged LQR,
+with the criteria above beside the non-linear runs) and in turbulent sheared wind (:func:`turbulent_loads`: every
+law on common seeded Kaimal records, one batched simulation). Figures: BENCHMARKS.md ("Cyclic pitch …").
 """
 
 from __future__ import annotations
@@ -19,35 +17,204 @@ import numpy as np
 
 from windcontrol.analysis.fatigue import damage_equivalent_load
 from windcontrol.control.ipc import (
-    INPUT_NAMES,
     IPC_WEIGHTS,
-    STATE_NAMES,
     IPCDesign,
     PeriodicGainController,
     averaged_lqr,
-    blade_load_metrics,
     check_feedforward,
-    check_inflow,
     collective_lqr,
-    estimate_shear,
-    forced_lq_cost,
-    ipc_plant,
-    linear_lq_cost,
     lq_weights,
-    orbit_metrics,
     periodic_lqr,
     sampled_lqr,
-    stage_cost,
-    wind_harmonics,
 )
 from windcontrol.errors import ConfigError, require_positive
-from windcontrol.models.plant import Plant
+from windcontrol.estimation.shear import estimate_shear
+from windcontrol.linear.periodic import (
+    N_ORBIT,
+    check_inflow,
+    closed_loop_orbit,
+    linear_periodic,
+    periodic_orbit,
+    periodic_resample,
+    periodic_trim,
+)
+from windcontrol.models.plant import Plant, rk4
+from windcontrol.models.rotor import (
+    INPUT_NAMES,
+    STATE_NAMES,
+    XB_FLAP,
+    XB_OMEGA,
+    XB_PITCH,
+    ipc_plant,
+    wind_harmonics,
+)
 from windcontrol.models.wind import kaimal_batch
 from windcontrol.sim import simulate, simulate_batch
 
-__all__ = ["turbulent_loads", "compare_cyclic"]
+__all__ = ["blade_load_metrics", "linear_lq_cost", "forced_lq_cost", "orbit_metrics", "stage_cost", "turbulent_loads",
+           "compare_cyclic"]
 
 _log = logging.getLogger(__name__)
+_TWO_PI = 2.0 * math.pi
+
+
+def _p2p_1p(m: np.ndarray, psi_i: np.ndarray, wt: np.ndarray | None = None) -> float:
+    """Peak-to-peak [N m] of the 1P harmonic of a blade's moment ``m`` over its azimuth ``psi_i`` [rad] (time
+    weights ``wt`` summing to 1; default uniform)."""
+    wt = np.full(m.size, 1.0 / m.size) if wt is None else wt
+    return 2.0 * abs(2.0 * np.sum(wt * (m - np.sum(wt * m)) * np.exp(-1j * psi_i)))
+
+
+def blade_load_metrics(result: Any, t_from: float) -> dict[str, float]:
+    """1P and total peak-to-peak of the out-of-plane root moments [N m] and pitch duty (mean |β̇|) [rad/s] for
+    ``t ≥ t_from`` [s] (averaged over the blades)."""
+    sel = np.asarray(result.time) >= t_from
+    psi = np.asarray(result["azimuth"])[sel]
+    dt = float(np.diff(result.time[:2])[0])
+    p2p, amp1, duty = [], [], []
+    for i in range(3):
+        m = np.asarray(result[f"root_moment_{i + 1}"])[sel]
+        amp1.append(_p2p_1p(m, psi + _TWO_PI * i / 3))
+        p2p.append(float(m.max() - m.min()))
+        duty.append(float(np.mean(np.abs(np.diff(np.asarray(result[f"pitch_{i + 1}"])[sel]))) / dt))
+    return {"p2p_1p": float(np.mean(amp1)), "p2p": float(np.mean(p2p)), "pitch_duty": float(np.mean(duty))}
+
+
+def linear_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, x0: Any, *,
+                   weights: dict[str, float] | None = None, revolutions: int = 15, n_fine: int = 576,
+                   inflow: str | None = None) -> np.ndarray:
+    """LQ cost ∫₀^{T_end} (x̄ᵀQx̄ + uᵀRu) dt of the linear periodic closed loop ẋ̄ = (A(ψ) − B(ψ)K(ψ)) x̄ from each
+    initial deviation ``x0`` (n, 10) [SI], ψ = Ω t, with ``design``'s gain table interpolated as in
+    :class:`PeriodicGainController` (no saturation, no forcing) and the design weights Q, R. A(ψ), B(ψ) are those
+    of ``inflow`` (default: the design's own model; pass the other to evaluate a design on it).
+
+    This is the criterion the three cyclic designs minimise (for the periodic design its exact value is
+    x̄₀ᵀP(0)x̄₀). Integrated by RK4 with step 2T/``n_fine`` (T one revolution) over ``revolutions`` revolutions.
+
+    Returns
+    -------
+    (n,) costs [-].
+
+    Raises
+    ------
+    ConfigError
+        ``x0`` not of shape (n, 10); ``n_fine`` not an even integer >= 8; ``revolutions`` < 1.
+    """
+    X = np.atleast_2d(np.asarray(x0, dtype=float))
+    if X.ndim != 2 or X.shape[1] != 10 or not np.all(np.isfinite(X)):
+        raise ConfigError(f"x0: expected finite initial deviations of shape (n, 10), found shape {X.shape}")
+    if not (isinstance(n_fine, int) and n_fine >= 8 and n_fine % 2 == 0):
+        raise ConfigError(f"n_fine: expected an even integer >= 8, found {n_fine!r}")
+    if not (isinstance(revolutions, int) and revolutions >= 1):
+        raise ConfigError(f"revolutions: expected an integer >= 1, found {revolutions!r}")
+    A, B, _, _, w = linear_periodic(plant, turbine, design.wind, n_fine, design.inflow if inflow is None else inflow)
+    Q, R = lq_weights(plant, weights)
+    K = _gains_on_grid(design, n_fine)
+    Acl = A - np.einsum("kij,kjl->kil", B, K)
+    L = Q + np.einsum("kji,jl,klm->kim", K, R, K)
+    h2 = 2.0 * (_TWO_PI / w) / n_fine  # RK4 step [s]; samples k, k+1, k+2 are its start, midpoint and end
+    Xc, J = X.copy(), np.zeros(X.shape[0])
+    cost = lambda xx, k: np.einsum("ni,ij,nj->n", xx, L[k % n_fine], xx)  # noqa: E731
+    for _ in range(revolutions):
+        for k in range(0, n_fine, 2):
+            idx = {0.0: k, 0.5: (k + 1) % n_fine, 1.0: (k + 2) % n_fine}  # sample of each RK4 stage node
+            # the cost integral rides along as a state (its rate does not depend on it): the stage quadrature
+            Xc, J = rk4(lambda c, s, idx=idx: (s[0] @ Acl[idx[c]].T, cost(s[0], idx[c])), (Xc, J), h2)
+    return J
+
+
+def _gains_on_grid(design: IPCDesign, n_fine: int) -> np.ndarray:
+    """The design's gains on ψ_k = 2πk/n_fine, shape (n_fine, 3, 10)."""
+    return periodic_resample(design.K, n_fine)
+
+
+def forced_lq_cost(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dict[str, float] | None = None,
+                   n_fine: int = 576) -> float:
+    """Mean LQ cost rate [1/s] of the periodic steady state of the *forced* linear problem: the linear model about the
+    periodic trim x̄*(ψ), β* in the sheared inflow (:func:`periodic_trim`), closed by ``design``'s law
+    u = u_d + u_ff(ψ) − K(ψ)(x̄ − x̄_d), with the cost (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*) about the
+    constant set point x̄_ref (the trim's azimuth mean). The 1P/3P part of the trim, x̄*(ψ) − x̄_ref, is the
+    forcing: this is the linear counterpart of the loads in the non-linear sheared-wind run. The Riccati gains alone
+    do not minimise it (they minimise :func:`linear_lq_cost`); (a) with ``feedforward="trim"`` does (the
+    closed-loop variant minimises the non-linear counterpart, :func:`orbit_metrics`). RK4 with step 2T/``n_fine``;
+    the periodic state from the monodromy matrix.
+
+    Raises
+    ------
+    ConfigError
+        ``n_fine`` not an even integer >= 8.
+    """
+    if not (isinstance(n_fine, int) and n_fine >= 8 and n_fine % 2 == 0):
+        raise ConfigError(f"n_fine: expected an even integer >= 8, found {n_fine!r}")
+    A, B, x_ref, u_ref, w = linear_periodic(plant, turbine, design.wind, n_fine, "sheared")
+    X = periodic_trim(plant, turbine, design.wind, n_fine)[0]
+    Q, R = lq_weights(plant, weights)
+    K = _gains_on_grid(design, n_fine)
+    # δ = x̄ − x̄*(ψ): δ̇ = (A − BK) δ + B v(ψ),  v = u_d − β* − K (x̄* − x̄_d);  y = δ + x̄* − x̄_ref,  u − β* = v − Kδ
+    v = ((design.u_trim - u_ref)[None] + periodic_resample(design.u_ff, n_fine)
+         - np.einsum("kij,kj->ki", K, X - design.x_trim[None]))
+    M = np.zeros((n_fine, 11, 11))  # augmented [δ; 1]
+    M[:, :10, :10] = A - np.einsum("kij,kjl->kil", B, K)
+    M[:, :10, 10] = np.einsum("kij,kj->ki", B, v)
+    h2 = 2.0 * (_TWO_PI / w) / n_fine
+
+    def sweep(z0, with_cost):
+        z, J = z0, 0.0
+        for k in range(0, n_fine, 2):
+            idx = {0.0: k, 0.5: k + 1, 1.0: (k + 2) % n_fine}  # sample of each RK4 stage node
+            # the cost integral rides along as a state (its rate does not depend on it): the stage quadrature
+            z, J = rk4(lambda c, s, idx=idx: (M[idx[c]] @ s[0], _stage(s[0], idx[c]) if with_cost else 0.0),
+                       (z, J), h2)
+        return z, J
+
+    def _stage(z, k):
+        y = z[:10] + X[k] - x_ref
+        du = v[k] - K[k] @ z[:10]
+        return float(y @ Q @ y + du @ R @ du)
+
+    Phi, _ = sweep(np.eye(11), False)  # monodromy of the augmented system
+    d0 = np.linalg.solve(np.eye(10) - Phi[:10, :10], Phi[:10, 10])
+    _, J = sweep(np.concatenate([d0, [1.0]]), True)
+    return float(J / (_TWO_PI / w))
+
+
+def orbit_metrics(design: IPCDesign, plant: Plant, turbine: Any, *, weights: dict[str, float] | None = None
+                  ) -> dict[str, float]:
+    """Loads and cost of the *periodic steady state* of the non-linear model in steady wind under ``design``'s law
+    (continuous in time, unclipped, no rate limit): the closed-loop periodic orbit by Newton shooting (RK4 in
+    azimuth, 1152 steps a revolution), then the metrics of :func:`blade_load_metrics` — 1P and total p2p of the
+    root moments [N m], pitch duty mean|β̇| [rad/s] — and ``cost``, the time-mean of the design criterion
+    (x̄ − x̄_ref)ᵀQ(x̄ − x̄_ref) + (u − β*)ᵀR(u − β*) with ``weights`` [1/s] (the non-linear counterpart of
+    :func:`forced_lq_cost`; (a) with ``feedforward="closed-loop"`` is a stationary point of it). Deterministic:
+    no transient, no sampling; the discrete controller of :func:`windcontrol.tuning.cyclic.compare_cyclic` comes
+    within ~1 % of it.
+
+    Raises
+    ------
+    DesignError
+        No periodic closed-loop orbit (the law does not stabilise the non-linear model).
+    """
+    p = plant.params
+    x0 = design.x_trim if design.inflow == "uniform" else periodic_orbit(plant, turbine, design.wind)[0][0]
+    X, U = closed_loop_orbit(p, design.wind, x0, (design.K, design.u_ff, design.x_trim, design.u_trim))
+    wt = 1.0 / X[:, XB_OMEGA]  # dt = dψ/ω
+    wt = wt / wt.sum()
+    psi = _TWO_PI * np.arange(N_ORBIT) / N_ORBIT
+    m = p.r_c * p.flap_stiffness * X[:, XB_FLAP]
+    amp, p2p, duty = [], [], []
+    for i in range(3):
+        amp.append(_p2p_1p(m[:, i], psi + _TWO_PI * i / 3, wt))
+        p2p.append(float(m[:, i].max() - m[:, i].min()))
+        duty.append(float(np.sum(wt * np.abs(U[:, i] - X[:, XB_PITCH.start + i])) / p.pitch_tau))
+    Q, R = lq_weights(plant, weights)
+    cost = float(np.sum(wt * stage_cost(X - design.x_trim[None], U - design.u_trim[None], Q, R)))
+    return {"p2p_1p": float(np.mean(amp)), "p2p": float(np.mean(p2p)), "pitch_duty": float(np.mean(duty)),
+            "cost": cost}
+
+
+def stage_cost(y: np.ndarray, v: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """yᵀQy + vᵀRv per sample of state deviations ``y`` (..., 10) and input deviations ``v`` (..., 3)."""
+    return np.einsum("...i,ij,...j->...", y, Q, y) + np.einsum("...i,ij,...j->...", v, R, v)
 
 
 def turbulent_loads(designs: dict[str, IPCDesign], plant: Plant, turbine: Any, *, duration: float = 200.0,
@@ -110,14 +277,14 @@ def turbulent_loads(designs: dict[str, IPCDesign], plant: Plant, turbine: Any, *
         m = np.stack([np.asarray(res[f"root_moment_{i}"])[rows][:, sel] for i in (1, 2, 3)])  # (3, S, n)
         X = np.stack([np.asarray(res[n])[rows][:, sel] for n in STATE_NAMES[1:]], axis=-1)  # (S, n, 10)
         U = np.stack([np.asarray(res[n])[rows][:, sel] for n in INPUT_NAMES], axis=-1)  # (S, n, 3)
-        b = np.moveaxis(X[..., 1:4], -1, 0)  # (3, S, n)
+        b = np.moveaxis(X[..., XB_PITCH], -1, 0)  # (3, S, n)
         cost = stage_cost(X - designs[k].x_trim, U - designs[k].u_trim, Q, R)
         dels = np.array([[damage_equivalent_load(m[i, j], wohler, duration=window) for j in range(n_s)]
                          for i in range(3)])
         metrics[k] = {"rms_moment": m.std(axis=2).mean(axis=0), "del_moment": dels.mean(axis=0),
                       "pitch_duty": (np.abs(np.diff(b, axis=2)).mean(axis=2) / dt).mean(axis=0),
                       "pitch_rms": b.std(axis=2).mean(axis=0),
-                      "speed_rms": X[..., 0].std(axis=1), "cost": cost.mean(axis=1)}
+                      "speed_rms": X[..., XB_OMEGA].std(axis=1), "cost": cost.mean(axis=1)}
     return {"metrics": metrics, "seeds": seeds, "wind": wind, "results": res}
 
 
@@ -170,10 +337,10 @@ def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, 
         results[k] = r
         metrics[k] = blade_load_metrics(r, 0.5 * duration)
         sel = r.time >= 0.5 * duration
-        j = ((r["omega_r"][sel] - xs[0]) / w["omega"]) ** 2
+        j = ((r["omega_r"][sel] - xs[XB_OMEGA]) / w["omega"]) ** 2
         for i in range(3):
-            j = j + ((r[f"root_moment_{i + 1}"][sel] - kq * xs[4 + i]) / w["moment"]) ** 2
-            j = j + ((r[f"pitch_{i + 1}"][sel] - xs[1 + i]) / w["pitch"]) ** 2
+            j = j + ((r[f"root_moment_{i + 1}"][sel] - kq * xs[XB_FLAP.start + i]) / w["moment"]) ** 2
+            j = j + ((r[f"pitch_{i + 1}"][sel] - xs[XB_PITCH.start + i]) / w["pitch"]) ** 2
         metrics[k]["lq_cost"] = float(np.mean(j))
     scale = np.array([0.05, *[math.radians(1.0)] * 3, *[0.1] * 3, *[0.2] * 3])
     X0 = np.random.default_rng(seed).normal(size=(n_initial, 10)) * scale

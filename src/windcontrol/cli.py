@@ -710,6 +710,8 @@ def emulate_cmd(
                                                           "(default 0.4 period, at most 20 ms).")] = None,
     kp: Annotated[float, typer.Option(help="Compensation PI gain \\[-] (see tune-compensation).")] = 0.2,
     ki: Annotated[float, typer.Option(help="Compensation PI integral gain \\[1/s].")] = 20.0,
+    realtime: Annotated[bool, typer.Option(help="Run the loop process at real-time priority (SCHED_FIFO where "
+                                                "allowed, else a higher nice priority).")] = True,
 ) -> None:
     """Real-time turbine emulator with its operator page (loop and rig in their own processes).
 
@@ -724,7 +726,7 @@ def emulate_cmd(
     if not (wind >= 0.0 and wind < float("inf")):  # the upper bound (cut-out) once the turbine is read
         raise ConfigError(f"--wind: expected a wind speed ≥ 0 m/s, found {wind:g}")
     cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation,
-                         io_timeout=io_timeout, kp=kp, ki=ki)
+                         io_timeout=io_timeout, kp=kp, ki=ki, realtime=realtime)
 
     def ready(info: dict) -> None:
         rig_info = f"  rig pid {info['rig_pid']} control {info['ports']['control']}" if info.get("rig_pid") else ""

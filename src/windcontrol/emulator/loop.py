@@ -117,8 +117,11 @@ class EmulatorConfig:
     retries: int = 1
     telemetry_every: int = 1
     heartbeat_timeout: float = 2.0
+    realtime: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.realtime, bool):
+            raise ConfigError(f"realtime: expected true or false, found {self.realtime!r}")
         if not (isinstance(self.period, float | int) and 0.001 <= self.period <= 1.0):
             raise ConfigError(f"period: expected 0.001–1 s (1 kHz–1 Hz), found {self.period!r}")
         for name in ("wind", "wind_max"):
@@ -719,6 +722,8 @@ def run_emulator_process(spec: LoopProcessSpec, channel: socket.socket | None = 
     signal.signal(signal.SIGINT, lambda s, f: stop.set())
     if parent_pid is not None:
         set_parent_death_signal(signal.SIGTERM, expected_parent=parent_pid)
+    if spec.config.realtime:
+        realtime_priority()
     try:
         emu = build_emulator(spec, channel)
     except (ConfigError, DeviceError) as exc:
@@ -738,6 +743,33 @@ def run_emulator_process(spec: LoopProcessSpec, channel: socket.socket | None = 
     if emu.parent_lost:  # torque 0 written, logs closed: leave now, without the interpreter's slow teardown
         logging.shutdown()
         os._exit(0)
+
+
+#: SCHED_FIFO priority of the loop process (1–99; above every normal process, below the kernel's own threads)
+REALTIME_PRIORITY = 20
+
+
+def realtime_priority(priority: int = REALTIME_PRIORITY) -> str:
+    """Give this process a real-time scheduling class, as a rig's control loop should have: ``SCHED_FIFO`` at
+    ``priority`` where allowed (root or CAP_SYS_NICE), else the best nice value allowed; returns what it got.
+
+    The loop sleeps most of each period (a 100 Hz tick takes well under 1 ms), so a real-time class costs the
+    other processes little; what it buys is a tick that is not delayed by the page's web server, the browser or
+    a load test sharing the cores. The kernel's real-time throttling (``sched_rt_runtime_us``, 95 % by default)
+    still bounds a runaway loop. Where neither is permitted the loop runs at normal priority (logged).
+    """
+    if hasattr(os, "sched_setscheduler"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            return f"SCHED_FIFO {priority}"
+        except (PermissionError, OSError) as exc:
+            log.info("emulator loop: no real-time scheduling (%s); trying a higher nice priority", exc)
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, -10)
+        return "nice -10"
+    except (PermissionError, OSError) as exc:
+        log.info("emulator loop: runs at normal priority (%s)", exc)
+        return "normal"
 
 
 def _parent_going(parent_pid: int, since: float, wait: float = 0.05) -> bool:

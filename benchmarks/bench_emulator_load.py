@@ -7,7 +7,8 @@ p50 / p99 / max, and the loop's period error |Δt − 10 ms| p50 / p99 / max fro
 times) during the load and in an idle window of the same run before it (the ratio is what the load costs).
 Targets: API p99 ≤ 20 ms, loop period p99 ≤ 2 ms.
 
-Run: .venv/bin/python benchmarks/bench_emulator_load.py   (prints a markdown table; about 1 min)
+Run: .venv/bin/python benchmarks/bench_emulator_load.py [EMULATE OPTIONS]   (prints a markdown table; about
+1 min; extra arguments go to ``windcontrol emulate``, e.g. ``--no-realtime`` for the A/B)
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp())
     log = tmp / "loop.parquet"
     proc = subprocess.Popen([sys.executable, "-m", "windcontrol.cli", "emulate", "--http", "127.0.0.1:0",
-                             "--wind", "9", "--log", str(log)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                             "--wind", "9", "--log", str(log), *sys.argv[1:]], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         line = proc.stdout.readline().decode()
         port = int(line.split()[1].rstrip("/").rsplit(":", 1)[1])

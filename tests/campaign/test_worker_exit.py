@@ -1,4 +1,5 @@
-"""``kill -9`` of a campaign runner (issue 19, point 4): its local worker processes exit (none left after 5 s),
+"""``kill -9`` of a campaign runner (issue 19, point 4): its worker processes exit (none left after 5 s), with the
+local process pool and with a real Dask ``LocalCluster`` (its worker processes are the runner's children too),
 ``status`` shows no batch as running, and a resume completes every case exactly once."""
 
 from __future__ import annotations
@@ -21,13 +22,20 @@ from windcontrol.cli import main
 
 RUNNER = textwrap.dedent("""\
     import sys, time
-    from windcontrol.campaign import LocalExecutor, run_campaign
+    from windcontrol.campaign import DaskExecutor, LocalExecutor, run_campaign
 
     def slow(p):  # a slow consumer: the runner is still alive, with its workers, when the kill lands
         time.sleep(1.0)
 
     if __name__ == "__main__":  # spawned workers import this file too
-        run_campaign(sys.argv[1], sys.argv[2], executor=LocalExecutor(workers=2), progress=slow)
+        if sys.argv[3] == "dask":  # a real dask.distributed LocalCluster, worker processes on 127.0.0.1
+            from distributed import Client, LocalCluster
+            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None)
+            executor = DaskExecutor(Client(cluster))
+        else:
+            executor = LocalExecutor(workers=2)
+        run_campaign(sys.argv[1], sys.argv[2], executor=executor, progress=slow)
     """)
 
 
@@ -63,12 +71,14 @@ def _done_batches(db: Path) -> int:
         return 0
 
 
+@pytest.mark.parametrize("executor", ["local", "dask"])
 def test_kill_9_of_the_runner_leaves_no_worker_and_resume_completes(tmp_path: Path, tiny_file: Path,
-                                                                    runner_env: dict[str, str], capsys) -> None:
+                                                                    runner_env: dict[str, str], capsys,
+                                                                    executor: str) -> None:
     out = tmp_path / "out"
     script = tmp_path / "runner.py"
     script.write_text(RUNNER)
-    proc = subprocess.Popen([sys.executable, str(script), str(tiny_file), str(out)], env=runner_env,
+    proc = subprocess.Popen([sys.executable, str(script), str(tiny_file), str(out), executor], env=runner_env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     workers: list[int] = []
     try:

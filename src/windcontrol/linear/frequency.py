@@ -9,13 +9,15 @@ input), ``S = (I + L)⁻¹``, ``T = L (I + L)⁻¹``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control
 import numpy as np
 
 from windcontrol.errors import DesignError
 from windcontrol.linear.statespace import StateSpace
+
+if TYPE_CHECKING:  # python-control costs ~1.6 s to import (it brings matplotlib): only where it is used
+    import control
 
 __all__ = ["BodeData", "Margins", "LoopSensitivities", "bode_data", "margins", "loop_sensitivities",
            "to_lti"]
@@ -23,6 +25,7 @@ __all__ = ["BodeData", "Margins", "LoopSensitivities", "bode_data", "margins", "
 
 def to_lti(sys: Any) -> control.StateSpace:
     """``sys`` (windcontrol StateSpace, control LTI) as a ``control.StateSpace``."""
+    import control
     if isinstance(sys, StateSpace):
         return sys.to_control()
     if isinstance(sys, control.LTI):
@@ -62,6 +65,7 @@ def bode_data(sys: Any, omega=None, n_points: int = 500) -> BodeData:
     omega : array_like, optional   frequencies [rad/s]; default python-control's automatic range
     n_points : int                 number of points when omega is chosen automatically
     """
+    import control
     lti = to_lti(sys)
     if omega is not None:
         omega = np.asarray(omega, dtype=float)
@@ -108,6 +112,7 @@ def margins(loop: Any) -> Margins:
     ----------
     loop : StateSpace or control LTI   open-loop transfer L = P C, 1 input, 1 output
     """
+    import control
     lti = to_lti(loop)
     if lti.ninputs != 1 or lti.noutputs != 1:
         raise DesignError(f"loop: expected a SISO loop gain, found {lti.noutputs}×{lti.ninputs}")
@@ -146,6 +151,7 @@ def loop_sensitivities(plant: Any, controller: Any, at: str = "output") -> LoopS
     controller : StateSpace or control LTI C (m outputs, p inputs), same time domain
     at : {"output", "input"}               where the loop is broken
     """
+    import control
     P, C = to_lti(plant), to_lti(controller)
     if C.ninputs != P.noutputs or C.noutputs != P.ninputs:
         raise DesignError(f"controller: expected {P.ninputs} outputs and {P.noutputs} inputs to close the "

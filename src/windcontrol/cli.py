@@ -593,19 +593,23 @@ def campaign_run_cmd(
 def campaign_status_cmd(
     folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    record_checksums: Annotated[bool, typer.Option(
+        "--record-checksums", help="First record the SHA-256 of result files that have none (stores written "
+                                   "before checksums existed) and read back whole with their cases.")] = False,
 ) -> None:
     """Cases and batches by status, sessions, failures, and an integrity check of the store: the catalogue against
     the campaign, every result file against its SHA-256 and cases. Exit status 1 when it lists problems."""
     from windcontrol.campaign import CampaignStore
 
     store = CampaignStore.open(folder)
+    recorded = [str(p) for p in store.record_missing_checksums()] if record_checksums else []
     st = store.status()
     counts = st["cases"]
     failed = [{"batch_id": b.batch_id, "error": b.error} for b in store.batches() if b.status == "failed"]
     problems = store.verify()
     obj = {"campaign": store.campaign.name, "cases": counts, "batches": st["batches"],
            "stale_running": st["stale_running"], "sessions": store.sessions(), "failed": failed,
-           "problems": problems}
+           "problems": problems, "checksums_recorded": recorded}
     if as_json:
         _print_json(obj)
     else:
@@ -630,6 +634,8 @@ def _print_status(store, folder: Path, obj: dict) -> None:
                       "(run the campaign again to resume)", **plain)
     for f in obj["failed"]:
         console.print(f"batch {f['batch_id']} failed: {f['error']}", **plain)
+    for path in obj["checksums_recorded"]:
+        console.print(f"checksum recorded: {path}", **plain)
     if not obj["problems"]:
         console.print("files: all read back, checksums and catalogue verified", **plain)
     for p in obj["problems"]:

@@ -154,6 +154,37 @@ def test_missing_checksum_is_a_problem(finished: Path, capsys) -> None:
     _status_lists(finished, capsys, "batch-00001.parquet: expected a SHA-256 recorded in the catalogue")
 
 
+def test_checksums_of_an_old_store_are_recorded_only_for_sound_parts(finished: Path, capsys) -> None:
+    """A store written before the checksums existed (NULL sha256): `status --record-checksums` records them for
+    the parts that read back whole with their cases, and the store passes; a part whose cases were edited gets
+    none and stays a problem; a second call records nothing."""
+    import json
+
+    _sql(finished, "UPDATE batches SET sha256 = NULL")
+    bad = finished / "results" / "batch-00002.parquet"
+    df = pq.read_table(bad).to_pandas()
+    df.loc[0, "case_id"] = 9  # another batch's case: a foreign part
+    write_parquet_atomic(df, bad)
+    code, out, _ = _cli(["campaign", "status", finished, "--json", "--record-checksums"], capsys)
+    obj = json.loads(out)
+    assert code == 1 and sorted(Path(p).name for p in obj["checksums_recorded"]) == [
+        f"batch-0000{b}.parquet" for b in (0, 1, 3, 4)]
+    assert len(obj["problems"]) == 1 and "batch-00002.parquet: expected cases [4, 5], found [5, 9]" in \
+        obj["problems"][0], obj["problems"]
+    with sqlite3.connect(finished / "catalogue.sqlite") as conn:
+        sums = dict(conn.execute("SELECT batch_id, sha256 FROM batches").fetchall())
+    from windcontrol.campaign.integrity import file_sha256
+
+    assert sums[2] is None and all(sums[b] == file_sha256(finished / "results" / f"batch-0000{b}.parquet")
+                                   for b in (0, 1, 3, 4))
+    write_parquet_atomic(_rows([4, 5]), bad)  # the part restored: its checksum is recorded on the next call
+    code, out, _ = _cli(["campaign", "status", finished, "--json", "--record-checksums"], capsys)
+    obj = json.loads(out)
+    assert code == 0 and [Path(p).name for p in obj["checksums_recorded"]] == ["batch-00002.parquet"]
+    code, out, _ = _cli(["campaign", "status", finished, "--json", "--record-checksums"], capsys)
+    assert code == 0 and json.loads(out)["checksums_recorded"] == []
+
+
 def test_status_json_exits_1_with_problems(finished: Path, capsys) -> None:
     import json
 

@@ -19,7 +19,7 @@ from windcontrol.errors import DataError
 if TYPE_CHECKING:
     from windcontrol.campaign.store import BatchRecord, CampaignStore
 
-__all__ = ["file_sha256", "part_path", "store_problems"]
+__all__ = ["file_sha256", "part_path", "store_problems", "missing_checksums"]
 
 _CASE_COLUMNS = ("turbine", "controller", "variant", "settings", "wind_index", "wind_type", "wind_speed", "seed")
 
@@ -154,4 +154,31 @@ def store_problems(store: CampaignStore) -> list[str]:
                        f"{sorted(map(str, status_of[b.batch_id]))}")
         if b.status == "done":
             out += _part_problems(store, b, sorted(cases_of.get(b.batch_id, [])))
+    return out
+
+
+def missing_checksums(store: CampaignStore) -> list[tuple[int, str, Path, str]]:
+    """The done batches' parts that have no SHA-256 in the catalogue (stores written before the checksums
+    existed) and read back whole with exactly their cases: ``(batch_id, field, path, sha256 of the file now)``.
+
+    Parts with any other problem are left out (:func:`store_problems` reports them); recording a checksum only
+    trusts a part's present content, it does not vouch for it.
+    """
+    rows = store.case_rows(_CASE_COLUMNS)
+    cases_of: dict[Any, list[int]] = {}
+    for case_id, batch_id, *_ in rows:
+        cases_of.setdefault(batch_id, []).append(case_id)
+    out = []
+    for b in store.batches("done"):
+        ids = sorted(cases_of.get(b.batch_id, []))
+        for field, name, digest, folder in (("sha256", b.file, b.sha256, store.results_dir),
+                                            ("ts_sha256", b.ts_file, b.ts_sha256, store.timeseries_dir)):
+            if name is None or digest is not None:
+                continue
+            try:
+                path = part_path(folder, name, f"batch {b.batch_id}")
+            except DataError:
+                continue
+            if path.is_file() and not _content_problems(path, ids):
+                out.append((b.batch_id, field, path, file_sha256(path)))
     return out

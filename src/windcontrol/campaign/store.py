@@ -491,6 +491,28 @@ class CampaignStore:
             raise DataError(f"{self.timeseries_dir / row[0]}: expected a 'case_id' column, found none")
         return df[df["case_id"] == case_id].drop(columns=["case_id"]).reset_index(drop=True)
 
+    def record_missing_checksums(self) -> list[Path]:
+        """Record the SHA-256 of every done part that has none (a store written before the checksums existed)
+        and reads back whole with its cases (:func:`.integrity.missing_checksums`); returns the parts recorded.
+        It holds the runner lock while it writes, so it refuses a store a runner is writing.
+
+        Raises
+        ------
+        ConfigError
+            Another runner holds the store's lock.
+        """
+        from windcontrol.campaign.integrity import missing_checksums
+
+        with runner_lock(self.folder):
+            found = missing_checksums(self)
+            with self._tx() as conn:
+                for batch_id, field, _, digest in found:
+                    conn.execute(f"UPDATE batches SET {field} = ? WHERE batch_id = ? AND {field} IS NULL",
+                                 (digest, batch_id))
+        for _, _, path, _ in found:
+            log.info("campaign: recorded the SHA-256 of %s", path)
+        return [path for _, _, path, _ in found]
+
     def verify(self) -> list[str]:
         """Check the catalogue against the campaign and every catalogued file against its checksum and cases;
         the problems found, one line each (empty: the store is sound). See :mod:`windcontrol.campaign.integrity`.

@@ -595,19 +595,23 @@ def campaign_run_cmd(
 def campaign_status_cmd(
     folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    record_checksums: Annotated[bool, typer.Option(
+        "--record-checksums", help="First record the SHA-256 of result files that have none (stores written "
+                                   "before checksums existed) and read back whole with their cases.")] = False,
 ) -> None:
     """Cases and batches by status, sessions, failures, and an integrity check of the store: the catalogue against
     the campaign, every result file against its SHA-256 and cases. Exit status 1 when it lists problems."""
     from windcontrol.campaign import CampaignStore
 
     store = CampaignStore.open(folder)
+    recorded = [str(p) for p in store.record_missing_checksums()] if record_checksums else []
     st = store.status()
     counts = st["cases"]
     failed = [{"batch_id": b.batch_id, "error": b.error} for b in store.batches() if b.status == "failed"]
     problems = store.verify()
     obj = {"campaign": store.campaign.name, "cases": counts, "batches": st["batches"],
            "stale_running": st["stale_running"], "sessions": store.sessions(), "failed": failed,
-           "problems": problems}
+           "problems": problems, "checksums_recorded": recorded}
     if as_json:
         _print_json(obj)
     else:
@@ -632,6 +636,8 @@ def _print_status(store, folder: Path, obj: dict) -> None:
                       "(run the campaign again to resume)", **plain)
     for f in obj["failed"]:
         console.print(f"batch {f['batch_id']} failed: {f['error']}", **plain)
+    for path in obj["checksums_recorded"]:
+        console.print(f"checksum recorded: {path}", **plain)
     if not obj["problems"]:
         console.print("files: all read back, checksums and catalogue verified", **plain)
     for p in obj["problems"]:
@@ -712,6 +718,8 @@ def emulate_cmd(
                                                           "(default 0.4 period, at most 20 ms).")] = None,
     kp: Annotated[float, typer.Option(help="Compensation PI gain \\[-] (see tune-compensation).")] = 0.2,
     ki: Annotated[float, typer.Option(help="Compensation PI integral gain \\[1/s].")] = 20.0,
+    realtime: Annotated[bool, typer.Option(help="Run the loop process at real-time priority (SCHED_FIFO where "
+                                                "allowed, else a higher nice priority).")] = True,
 ) -> None:
     """Real-time turbine emulator with its operator page (loop and rig in their own processes).
 
@@ -726,7 +734,7 @@ def emulate_cmd(
     if not (wind >= 0.0 and wind < float("inf")):  # the upper bound (cut-out) once the turbine is read
         raise ConfigError(f"--wind: expected a wind speed ≥ 0 m/s, found {wind:g}")
     cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation,
-                         io_timeout=io_timeout, kp=kp, ki=ki)
+                         io_timeout=io_timeout, kp=kp, ki=ki, realtime=realtime)
 
     def ready(info: dict) -> None:
         rig_info = f"  rig pid {info['rig_pid']} control {info['ports']['control']}" if info.get("rig_pid") else ""

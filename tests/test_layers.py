@@ -141,7 +141,7 @@ def _upward_imports(root: Path, package: str, exempt: dict[tuple[str, str], str]
                 used |= set(keys)
             else:
                 offenders.append(f"{path.relative_to(root)}:{line} {src} -> {target}")
-    return offenders, used
+    return list(dict.fromkeys(offenders)), used  # one line per imported module, not per imported name
 
 
 def test_modules_import_only_their_layer_and_below():

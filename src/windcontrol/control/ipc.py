@@ -157,10 +157,24 @@ class _Settings:
     max_revolutions: int = 200
 
 
-def _solve_law(method: str, p: IPCParams, wind: float, w: float, Q: np.ndarray, R: np.ndarray, X: np.ndarray,
-               U: np.ndarray, xref: np.ndarray, beta: float, forced: bool, st: _Settings, warm: Any
+@dataclass(frozen=True)
+class _Problem:
+    """What every pass of one design shares: the model parameters, hub wind [m/s], rotor speed Ω [rad/s], the
+    weights Q, R, the set point x̄_ref (10,) [SI], the trim pitch β* [rad] and the settings."""
+
+    p: IPCParams
+    wind: float
+    omega: float
+    Q: np.ndarray
+    R: np.ndarray
+    xref: np.ndarray
+    beta: float
+    st: _Settings
+
+
+def _solve_law(method: str, pb: _Problem, X: np.ndarray, U: np.ndarray, *, forced: bool, warm: Any
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, Any]:
-    """One design by ``method`` on the linearisation along the orbit (X, U) (``N_ORBIT`` samples).
+    """One design by ``method`` of problem ``pb`` on the linearisation along the orbit (X, U) (``N_ORBIT`` samples).
 
     In deviations δ = x̄ − X(ψ), v = u − U(ψ) the linear model is δ̇ = A(ψ)δ + B(ψ)v; with ``forced`` the
     criterion is ∫ (δ + r)ᵀQ(δ + r) + (v + s)ᵀR(v + s) dt, r = X − x̄_ref, s = U − β*, whose optimum is
@@ -168,6 +182,7 @@ def _solve_law(method: str, p: IPCParams, wind: float, w: float, Q: np.ndarray, 
     u = β* + u_ff(ψ) − K(ψ)(x̄ − x̄_ref) with u_ff = K r − R⁻¹Bᵀλ. Without ``forced``, u_ff = 0.
     Returns K (n_psi, 3, 10), u_ff (n_psi, 3), the Riccati solution(s), the revolutions (periodic) and a warm start.
     """
+    p, wind, w, Q, R, xref, beta, st = pb.p, pb.wind, pb.omega, pb.Q, pb.R, pb.xref, pb.beta, pb.st
     n_psi = st.n_psi
     ng = {"periodic": n_psi * 2 * st.substeps, "sampled": st.n_samples}.get(method, n_psi)
     Xg, Ug = periodic_resample(X, ng), periodic_resample(U, ng)
@@ -232,12 +247,13 @@ def _design(method: str, plant: Plant, turbine: Any, wind: float, weights: dict[
     else:
         X, beta, w = periodic_orbit(plant, turbine, wind)
         xref, U = X.mean(0), np.full((N_ORBIT, 3), beta)
-    K, uff, P, rev, warm = _solve_law(method, p, wind, w, Q, R, X, U, xref, beta, ff != "none", st, None)
+    pb = _Problem(p, wind, w, Q, R, xref, beta, st)
+    K, uff, P, rev, warm = _solve_law(method, pb, X, U, forced=ff != "none", warm=None)
     it = 0
     if ff == "closed-loop":
         for it in range(1, max_iterations + 1):  # noqa: B007
             X, U = closed_loop_orbit(p, wind, X[0], (K, uff, xref, np.full(3, beta)))
-            K, uff_new, P, rev, warm = _solve_law(method, p, wind, w, Q, R, X, U, xref, beta, True, st, warm)
+            K, uff_new, P, rev, warm = _solve_law(method, pb, X, U, forced=True, warm=warm)
             change = float(np.max(np.abs(uff_new - uff)))
             uff = uff_new
             _log.debug("%s feed-forward iteration %d: max|Δu_ff| = %.3g rad", method, it, change)

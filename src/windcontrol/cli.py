@@ -6,6 +6,7 @@ Errors from the library (``WindControlError``) are printed as one line on stderr
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -316,12 +317,12 @@ def _identify_greybox(data, input, output, dt, time, turbine, variant, free, noi
 
 _SUMMARY_ROWS = (  # (key, label, scale, unit)
     ("power_mean", "mean power", 1e-3, "kW"),
-    ("rotor_speed_mean", "mean rotor speed", 60.0 / (2.0 * 3.141592653589793), "rpm"),
-    ("rotor_speed_max", "max rotor speed", 60.0 / (2.0 * 3.141592653589793), "rpm"),
-    ("rotor_speed_std", "rotor speed std", 60.0 / (2.0 * 3.141592653589793), "rpm"),
+    ("rotor_speed_mean", "mean rotor speed", 60.0 / (2.0 * math.pi), "rpm"),
+    ("rotor_speed_max", "max rotor speed", 60.0 / (2.0 * math.pi), "rpm"),
+    ("rotor_speed_std", "rotor speed std", 60.0 / (2.0 * math.pi), "rpm"),
     ("tsr_mean", "mean tip-speed ratio", 1.0, "-"),
     ("gen_torque_std", "generator torque std (LSS)", 1e-3, "kN m"),
-    ("pitch_mean", "mean pitch", 180.0 / 3.141592653589793, "deg"),
+    ("pitch_mean", "mean pitch", 180.0 / math.pi, "deg"),
     ("wind_mean", "mean wind", 1.0, "m/s"),
     ("duration", "duration", 1.0, "s"),
 )
@@ -896,8 +897,8 @@ def tune_cmd(
         table.add_column(col, justify="right")
     for r in s.to_records():
         kp, ki, _ = g.at(r["wind"]) if r["region"] == "3" else (float("nan"),) * 3
-        table.add_row(f"{r['wind']:g}", r["region"], f"{r['omega_r'] * 60 / (2 * 3.141592653589793):.2f}",
-                      f"{r['pitch'] * 180 / 3.141592653589793:.2f}", f"{r['torque_gen'] / 1e3:.1f}",
+        table.add_row(f"{r['wind']:g}", r["region"], f"{r['omega_r'] * 60 / (2 * math.pi):.2f}",
+                      f"{r['pitch'] * 180 / math.pi:.2f}", f"{r['torque_gen'] / 1e3:.1f}",
                       f"{r['power'] / 1e3:.0f}", f"{float(kp):.4g}", f"{float(ki):.4g}")
     console.print(table)
     if discon_out is not None:
@@ -1012,7 +1013,7 @@ def loads_cmd(
     for _, r in res.per_wind.iterrows():
         table.add_row(f"{r['wind']:g}", f"{r['DEL_tower_base_m4'] / 1e3:.0f}", f"{r['DEL_blade_root_m10'] / 1e3:.0f}",
                       f"{r['DEL_shaft_m4'] / 1e3:.0f}", f"{r['tower_base_max'] / 1e3:.0f}",
-                      f"{r['omega_max'] * 60 / (2 * 3.141592653589793):.2f}", f"{r['power_mean'] / 1e3:.0f}")
+                      f"{r['omega_max'] * 60 / (2 * math.pi):.2f}", f"{r['power_mean'] / 1e3:.0f}")
     console.print(table)
     console.print(f"AEP (Weibull mean {v_mean:g} m/s, k = {k:g}): [bold]{res.aep / 3.6e9:.1f} MWh[/bold]; lifetime "
                   f"DEL tower m=4 {res.lifetime['DEL_tower_base_m4'] / 1e3:.0f} kN m, blade m=10 "

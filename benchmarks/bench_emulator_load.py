@@ -66,7 +66,8 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp())
     log = tmp / "loop.parquet"
     proc = subprocess.Popen([sys.executable, "-m", "windcontrol.cli", "emulate", "--http", "127.0.0.1:0",
-                             "--wind", "9", "--log", str(log), *sys.argv[1:]], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                             "--wind", "9", "--log", str(log), *sys.argv[1:]],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         line = proc.stdout.readline().decode()
         port = int(line.split()[1].rstrip("/").rsplit(":", 1)[1])

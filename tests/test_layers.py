@@ -38,7 +38,7 @@ _LAYERS: tuple[tuple[str, ...], ...] = (
     ("studies",),
     ("campaign",),
     ("emulator",),
-    ("plotting", "report", "cli", "openfast_cli", "identify_cli"),
+    ("plotting", "report", "cli", "cli_output", "openfast_cli", "identify_cli", "campaign_cli", "emulator_cli"),
 )
 
 #: (importing module or package, imported module or package) -> why the upward import is accepted. Names are

@@ -13,19 +13,16 @@ from typing import Annotated
 
 import numpy as np
 import typer
-from rich.console import Console
 from rich.table import Table
 
+from windcontrol import emulator_cli
+from windcontrol.campaign_cli import campaign_app
+from windcontrol.cli_output import console, err_console
+from windcontrol.cli_output import print_json as _print_json
 from windcontrol.errors import WindControlError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="windcontrol: model, identify, estimate and control variable-speed wind turbines.")
-console = Console()
-err_console = Console(stderr=True)
-
-
-def _print_json(obj: object) -> None:
-    sys.stdout.write(json.dumps(obj, indent=None, default=float) + "\n")
 
 
 @app.command("turbines")
@@ -130,81 +127,71 @@ def _run_novak(out: Path, quick: bool, seed: int) -> None:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from windcontrol.studies import novak1995
+    from windcontrol.studies.registry import study
 
-    settings = novak1995.NovakSettings.quick(seed=seed) if quick else novak1995.NovakSettings(seed=seed)
+    entry = study("novak1995")
+    settings = entry.settings(seed, quick=quick)
     with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console) as prog:
         task = prog.add_task("Novak 1995 study", total=len(novak1995.STAGES))
 
         def on_stage(name: str) -> None:
             prog.update(task, advance=1, description=f"Novak 1995: {name}")
 
-        result = novak1995.run(settings, out, progress=on_stage)
+        result = entry.run(settings, out, progress=on_stage)
     console.print(f"Report: [bold]{result.report_path}[/bold]")
 
 
-STUDIES = ("novak1995", "dtd-autotune", "crane", "emulator", "predictive", "full-range", "rosco")
+def _study_names() -> tuple[str, ...]:
+    from windcontrol.studies.registry import study_names
+
+    return study_names()
 
 
 @app.command("study")
 def study_cmd(
-    name: Annotated[str, typer.Argument(help=f"Study name: one of {', '.join(STUDIES)}.")],
+    name: Annotated[str | None, typer.Argument(
+        help=f"Study name: one of {', '.join(_study_names())} (--list describes them).")] = None,
     out: Annotated[Path, typer.Option(help="Output folder (created).")] = Path("study-out"),
     seed: Annotated[int, typer.Option(help="Seed of every random draw.")] = 1,
     quick: Annotated[bool, typer.Option(help="Reduced sizes (seconds instead of minutes).")] = False,
+    list_: Annotated[bool, typer.Option("--list", help="Print the studies, one a line, and exit.")] = False,
 ) -> None:
     """Run an end-to-end study and write its report (HTML with embedded figures, CSV/JSON numbers)."""
-    from windcontrol.errors import ConfigError
     from windcontrol.report import writable_folder
+    from windcontrol.studies.registry import STUDIES, study
 
-    if name not in STUDIES:
-        raise ConfigError(f"study: expected one of {list(STUDIES)}, found {name!r}")
+    if list_:
+        width = max(len(s.name) for s in STUDIES)
+        for s in STUDIES:
+            sys.stdout.write(f"{s.name:<{width}}  {s.description}\n")
+        return
+    if name is None:
+        raise _usage_error("Missing argument 'NAME'.")
+    entry = study(name)
     writable_folder(out, "--out")  # before any progress output: a bad folder is one line on stderr, nothing else
     if name == "novak1995":
         _run_novak(out, quick=quick, seed=seed)
         return
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
+    settings = entry.settings(seed, quick=quick)
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=console) as prog:
         task = prog.add_task(f"{name}: starting", total=None)
 
         def on_stage(stage: str) -> None:
             prog.update(task, description=f"{name}: {stage} done")
 
-        if name == "dtd-autotune":
-            from windcontrol.studies import dtd_autotune, dtd_autotune_report
-
-            settings = (dtd_autotune_report.StudySettings.quick(seed) if quick else
-                        dtd_autotune_report.StudySettings(autotune=dtd_autotune.AutotuneSettings(seed=seed)))
-            result = dtd_autotune.run(settings, out, progress=on_stage)
-        elif name == "emulator":
-            from windcontrol.studies import emulator_validation
-
-            settings = (emulator_validation.ValidationSettings.quick(seed) if quick
-                        else emulator_validation.ValidationSettings(seed=seed))
-            result = emulator_validation.run(settings, out, progress=on_stage)
-        elif name == "rosco":
-            from windcontrol.studies import rosco_study
-
-            settings = rosco_study.RoscoSettings.quick(seed) if quick else rosco_study.RoscoSettings(seed=seed)
-            result = rosco_study.run(settings, out, progress=on_stage)
-        elif name == "predictive":
-            from windcontrol.studies import predictive_study
-
-            settings = (predictive_study.PredictiveSettings.quick(seed) if quick
-                        else predictive_study.PredictiveSettings(seed=seed))
-            result = predictive_study.run(settings, out, progress=on_stage)
-        elif name == "full-range":
-            from windcontrol.studies import full_range
-
-            settings = (full_range.FullRangeSettings.quick(seed) if quick
-                        else full_range.FullRangeSettings(seed=seed))
-            result = full_range.run(settings, out, progress=on_stage)
-        else:
-            from windcontrol.studies import crane
-
-            settings = crane.CraneSettings.quick(seed=seed) if quick else crane.CraneSettings(seed=seed)
-            result = crane.run(settings, out, progress=on_stage)
+        result = entry.run(settings, out, progress=on_stage)
     console.print(f"Report: [bold]{getattr(result, 'report_path', out / 'report.html')}[/bold]")
+
+
+def _usage_error(message: str) -> Exception:
+    """click's usage error (exit status 2, printed as one line by :func:`main`)."""
+    try:  # typer >= 0.22 vendors click as typer._click; older ones use click itself
+        from typer._click import exceptions as cx
+    except ImportError:
+        from click import exceptions as cx
+    return cx.UsageError(message)
 
 
 @app.command("identify")
@@ -487,343 +474,9 @@ def _print_supervisor(meta: dict) -> None:
                   + ("" if meta["exact"] else " (replayed at the log interval)"), markup=False)
 
 
-
-# ------------------------------------------------------------------------------------------------------
-# windcontrol campaign run|status|report
-# ------------------------------------------------------------------------------------------------------
-campaign_app = typer.Typer(add_completion=False, no_args_is_help=True,
-                           help="Load-case campaigns: declarative sweeps, a result store, local or Dask execution.")
+# the campaign group (campaign_cli.py) and the emulator commands (emulator_cli.py), at their place in --help
 app.add_typer(campaign_app, name="campaign")
-
-
-def _campaign_executor(out: Path, scheduler: str | None, local_cluster: int | None, workers: int | None):
-    """(executor, closer): the executor the options ask for and a function that releases what it started."""
-    from windcontrol.campaign import DaskExecutor, LocalExecutor
-    from windcontrol.errors import ConfigError
-
-    if scheduler is not None and local_cluster is not None:
-        raise ConfigError("--scheduler, --local-cluster: expected at most one of them, found both")
-    if local_cluster is not None and local_cluster < 1:
-        raise ConfigError(f"--local-cluster: expected a positive number of workers, found {local_cluster}")
-    if workers is not None and workers < 0:
-        raise ConfigError(f"--workers: expected a non-negative number of processes, found {workers}")
-    if workers is not None and (scheduler is not None or local_cluster is not None):
-        raise ConfigError("--workers: expected it only for local execution (without --scheduler or "
-                          "--local-cluster), found both")
-    if scheduler is None and local_cluster is None:
-        import os
-
-        n = min(2, os.cpu_count() or 1) if workers is None else workers
-        return LocalExecutor(workers=n, compilation_cache=out / ".jax-cache"), lambda: None
-    from distributed import Client, LocalCluster
-
-    if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise ConfigError(f"--scheduler: expected a reachable Dask scheduler, found none at {scheduler!r} "
-                              f"({exc})") from exc
-        return DaskExecutor(client), client.close
-    cluster = LocalCluster(n_workers=local_cluster, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None)
-    client = Client(cluster)
-
-    def close() -> None:
-        client.close()
-        cluster.close()
-
-    return DaskExecutor(client), close
-
-
-@campaign_app.command("run")
-def campaign_run_cmd(
-    file: Annotated[Path, typer.Argument(help="Campaign file (TOML).")],
-    out: Annotated[Path, typer.Option("--out", help="Result folder (created; an existing one of the same campaign "
-                                                    "is resumed: finished cases are skipped).")],
-    scheduler: Annotated[str | None, typer.Option(help="Address of a Dask scheduler, e.g. tcp://host:8786.")]
-    = None,
-    local_cluster: Annotated[int | None, typer.Option(help="Start a dask.distributed LocalCluster with N worker "
-                                                           "processes on this machine.")] = None,
-    workers: Annotated[int | None, typer.Option(help="Local execution (default): number of worker processes "
-                                                     "(0 = in this process; default min(2, CPUs)).")] = None,
-    retry_failed: Annotated[bool, typer.Option(help="Also rerun batches that failed earlier.")] = False,
-) -> None:
-    """Run or resume a campaign: batches of vmapped cases, progress with rate and ETA; Ctrl-C keeps finished
-    results (rerun the same command to resume)."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    from windcontrol.campaign import load_campaign, run_plan
-    from windcontrol.report import writable_folder
-
-    camp, text = load_campaign(file)  # validated before any cluster starts
-    writable_folder(out, "--out")  # so is the result folder (created), before any worker starts
-    executor, close = _campaign_executor(out, scheduler, local_cluster, workers)
-    try:
-        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                      TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), TextColumn("ETA"),
-                      TimeRemainingColumn(), console=err_console) as prog:
-            task = prog.add_task(f"{camp.name} [{executor.description}]", total=None, rate="")
-
-            def on_progress(p) -> None:
-                prog.update(task, total=p.total, completed=p.done,
-                            rate=f"{p.rate_per_min:.1f} runs/min" + (f", {p.failed} failed" if p.failed else ""))
-
-            summary = run_plan(camp, text, out, executor=executor, progress=on_progress, retry_failed=retry_failed)
-    except KeyboardInterrupt:
-        from windcontrol.campaign import CampaignStore
-
-        c = CampaignStore.open(out).counts() if (out / "campaign.json").exists() else {"done": 0, "total": 0}
-        err_console.print(f"interrupted: {c['done']} of {c['total']} cases done and kept in {out}; run the same "
-                          "command to resume", markup=False, highlight=False)
-        raise typer.Exit(130) from None
-    finally:
-        close()
-    c = summary.counts
-    console.print(f"{c['done']} of {c['total']} cases done ({c['failed']} failed) in {summary.wall_s:.1f} s; "
-                  f"results: [bold]{out}[/bold]")
-    if c["failed"]:
-        raise typer.Exit(1)
-
-
-@campaign_app.command("status")
-def campaign_status_cmd(
-    folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-    record_checksums: Annotated[bool, typer.Option(
-        "--record-checksums", help="First record the SHA-256 of result files that have none (stores written "
-                                   "before checksums existed) and read back whole with their cases.")] = False,
-) -> None:
-    """Cases and batches by status, sessions, failures, and an integrity check of the store: the catalogue against
-    the campaign, every result file against its SHA-256 and cases. Exit status 1 when it lists problems."""
-    from windcontrol.campaign import CampaignStore
-
-    store = CampaignStore.open(folder)
-    recorded = [str(p) for p in store.record_missing_checksums()] if record_checksums else []
-    st = store.status()
-    counts = st["cases"]
-    failed = [{"batch_id": b.batch_id, "error": b.error} for b in store.batches() if b.status == "failed"]
-    problems = store.verify()
-    obj = {"campaign": store.campaign.name, "cases": counts, "batches": st["batches"],
-           "stale_running": st["stale_running"], "sessions": store.sessions(), "failed": failed,
-           "problems": problems, "checksums_recorded": recorded}
-    if as_json:
-        _print_json(obj)
-    else:
-        _print_status(store, folder, obj)
-    if problems:
-        raise typer.Exit(1)
-
-
-def _print_status(store, folder: Path, obj: dict) -> None:
-    counts = obj["cases"]
-    table = Table(title=f"campaign {store.campaign.name} · {folder}")
-    for col in ("status", "cases", "batches"):
-        table.add_column(col, justify="right")
-    for s in ("done", "pending", "running", "failed"):
-        table.add_row(s, str(counts[s]), str(obj["batches"][s]))
-    table.add_row("total", str(counts["total"]), str(sum(obj["batches"].values())))
-    console.print(table)
-    plain = dict(markup=False, highlight=False, emoji=False, soft_wrap=True)
-    console.print(f"{len(obj['sessions'])} session(s): " + "; ".join(s["executor"] for s in obj["sessions"]), **plain)
-    if obj["stale_running"]:
-        console.print(f"{obj['stale_running']} batch(es) left running by a runner that is gone: counted pending "
-                      "(run the campaign again to resume)", **plain)
-    for f in obj["failed"]:
-        console.print(f"batch {f['batch_id']} failed: {f['error']}", **plain)
-    for path in obj["checksums_recorded"]:
-        console.print(f"checksum recorded: {path}", **plain)
-    if not obj["problems"]:
-        console.print("files: all read back, checksums and catalogue verified", **plain)
-    for p in obj["problems"]:
-        console.print(f"problem: {p}", **plain)
-
-
-@campaign_app.command("report")
-def campaign_report_cmd(
-    folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
-    as_json: Annotated[bool, typer.Option("--json", help="Print lifetime DELs and AEP as JSON.")] = False,
-) -> None:
-    """Aggregate statistics, lifetime DELs and AEP into tables, plots and DIR/report/report.html."""
-    from windcontrol.campaign.report import campaign_report
-
-    tables, path = campaign_report(folder)
-    if as_json:
-        _print_json({"lifetime_del": tables.lifetime_del.to_dict("records"), "aep": tables.aep.to_dict("records"),
-                     "weights": tables.weights_note, "report": str(path)})
-        return
-    for title, df in (("Lifetime DELs", tables.lifetime_del), ("AEP [MWh]", tables.aep)):
-        if df.empty:
-            continue
-        table = Table(title=title)
-        for col in df.columns:
-            table.add_column(str(col), justify="right")
-        for row in df.itertuples(index=False):
-            table.add_row(*[f"{v:.5g}" if isinstance(v, float) else str(v) for v in row])
-        console.print(table)
-    console.print(f"Report: [bold]{path}[/bold]")
-
-# ---- emulator (issue 10) --------------------------------------------------------------------------------------
-@app.command("rig")
-def rig_cmd(
-    virtual: Annotated[bool, typer.Option("--virtual", help="Run the virtual rig (pseudo-terminals).")] = False,
-    port_file: Annotated[Path | None, typer.Option(help="Write the port names (JSON) here once open.")] = None,
-    seed: Annotated[int, typer.Option(help="Seed of the rig's meter noise and faults.")] = 0,
-    load: Annotated[float, typer.Option(help="Initial load per phase \\[ohm], one of the load bank.")] = 2.0,
-    turbine: Annotated[str, typer.Option(help="Turbine whose rig inertia and generator are simulated.")]
-    = "small300w",
-    watch_fd: Annotated[int | None, typer.Option(hidden=True, help="Pipe from the parent: stop at its end.")]
-    = None,
-    parent_pid: Annotated[int | None, typer.Option(hidden=True, help="Stop when this parent process dies.")]
-    = None,
-) -> None:
-    """The virtual rig: DC motor + Mentor II drive + 300 W PMSG + load bank + two SCPI meters on ptys."""
-    from windcontrol.emulator.rig import RigParams, serve_virtual_rig, with_load
-    from windcontrol.errors import ConfigError
-    from windcontrol.models.turbine import load_turbine
-
-    if not virtual:
-        raise ConfigError("rig: expected --virtual (the only rig this command runs), found no option")
-    params = with_load(RigParams.from_turbine(load_turbine(turbine)), load)
-
-    def ready(names: dict) -> None:
-        for role in ("drive", "current_meter", "voltage_meter", "control"):
-            console.print(f"{role}: {names[role]}")
-        sys.stdout.flush()
-
-    serve_virtual_rig(params, port_file, seed=seed, on_ready=ready, watch_fd=watch_fd, parent_pid=parent_pid)
-
-
-@app.command("emulate")
-def emulate_cmd(
-    turbine: Annotated[str, typer.Option(help="Shipped turbine name or turbine file.")] = "small300w",
-    rig: Annotated[str, typer.Option(help="'virtual' or a port file (JSON: drive, current_meter, "
-                                          "voltage_meter).")] = "virtual",
-    http: Annotated[str, typer.Option(help="Dashboard HOST:PORT.")] = "127.0.0.1:8050",
-    wind: Annotated[float, typer.Option(help="Initial wind speed \\[m/s].")] = 9.0,
-    rate: Annotated[float, typer.Option(help="Loop rate \\[Hz] (1–1000).")] = 100.0,
-    inertia: Annotated[bool, typer.Option(help="Inertia emulation.")] = True,
-    compensation: Annotated[bool, typer.Option(help="Active friction compensation (PI).")] = True,
-    log: Annotated[Path | None, typer.Option(help="CSV log of the loop signals (SI units).")] = None,
-    token: Annotated[str | None, typer.Option(help="Token the page must send (required off 127.0.0.1).")] = None,
-    seed: Annotated[int, typer.Option(help="Seed of the virtual rig.")] = 0,
-    log_dir: Annotated[Path | None, typer.Option(help="Folder of the logs started from the page (Parquet; "
-                                                      "default ./emulator-logs).")] = None,
-    io_timeout: Annotated[float | None, typer.Option(help="Reply deadline of one device exchange \\[s] "
-                                                          "(default 0.4 period, at most 20 ms).")] = None,
-    kp: Annotated[float, typer.Option(help="Compensation PI gain \\[-] (see tune-compensation).")] = 0.2,
-    ki: Annotated[float, typer.Option(help="Compensation PI integral gain \\[1/s].")] = 20.0,
-    realtime: Annotated[bool, typer.Option(help="Run the loop process at real-time priority (SCHED_FIFO where "
-                                                "allowed, else a higher nice priority).")] = True,
-) -> None:
-    """Real-time turbine emulator with its operator page (loop and rig in their own processes).
-
-    Ctrl-C or SIGTERM runs the clean shutdown: torque reference 0, logs closed, rig stopped.
-    """
-    from windcontrol.emulator.loop import EmulatorConfig
-    from windcontrol.emulator.session import run_emulate
-    from windcontrol.errors import ConfigError
-
-    if not 1.0 <= rate <= 1000.0:
-        raise ConfigError(f"--rate: expected 1–1000 Hz, found {rate:g}")
-    if not (wind >= 0.0 and wind < float("inf")):  # the upper bound (cut-out) once the turbine is read
-        raise ConfigError(f"--wind: expected a wind speed ≥ 0 m/s, found {wind:g}")
-    cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation,
-                         io_timeout=io_timeout, kp=kp, ki=ki, realtime=realtime)
-
-    def ready(info: dict) -> None:
-        rig_info = f"  rig pid {info['rig_pid']} control {info['ports']['control']}" if info.get("rig_pid") else ""
-        console.print(f"dashboard: {info['url']}  loop pid {info['loop_pid']}  drive {info['ports']['drive']}"
-                      + rig_info, markup=False, highlight=False, soft_wrap=True)
-        sys.stdout.flush()
-
-    run_emulate(turbine, rig, http, config=cfg, log_path=log, token=token, seed=seed, on_ready=ready,
-                log_dir=log_dir)
-
-
-@app.command("estop")
-def estop_cmd(
-    http: Annotated[str, typer.Option(help="Dashboard HOST:PORT of the running emulator.")] = "127.0.0.1:8050",
-    token: Annotated[str | None, typer.Option(help="The dashboard's token, if it has one.")] = None,
-    timeout: Annotated[float, typer.Option(help="Deadline for the loop to report the trip \\[s].")] = 5.0,
-) -> None:
-    """Emergency stop of a running `windcontrol emulate` (torque reference 0, latched trip) through its dashboard."""
-    from windcontrol.emulator.session import send_estop
-
-    sample = send_estop(http, token, timeout)
-    console.print(f"e-stop latched: {sample.get('trip_message') or sample.get('trip_cause')}", markup=False,
-                  highlight=False)
-
-
-@app.command("reset")
-def reset_cmd(
-    http: Annotated[str, typer.Option(help="Dashboard HOST:PORT of the running emulator.")] = "127.0.0.1:8050",
-    token: Annotated[str | None, typer.Option(help="The dashboard's token, if it has one.")] = None,
-    timeout: Annotated[float, typer.Option(help="Deadline for the loop to report the trip cleared \\[s].")] = 5.0,
-) -> None:
-    """Clear a latched trip of a running `windcontrol emulate` through its dashboard (refused while the cause
-    persists; the loop then stays tripped and the reason is printed)."""
-    from windcontrol.emulator.session import send_reset
-
-    sample = send_reset(http, token, timeout)
-    console.print(f"trip cleared: wind {sample.get('wind')} m/s", markup=False, highlight=False)
-
-
-@app.command("tune-compensation")
-def tune_compensation_cmd(
-    turbine: Annotated[str, typer.Option(help="Shipped turbine name or turbine file.")] = "small300w",
-    rig: Annotated[str, typer.Option(help="'virtual' or a port file (JSON: drive, current_meter, "
-                                          "voltage_meter).")] = "virtual",
-    wind: Annotated[float, typer.Option(help="Wind speed of the experiment \\[m/s].")] = 9.0,
-    load: Annotated[float, typer.Option(help="Load per phase \\[ohm] (virtual rig: set before each trial).")] = 2.0,
-    rule: Annotated[str, typer.Option(help="tyreus-luyben or ziegler-nichols.")] = "tyreus-luyben",
-    kp_start: Annotated[float, typer.Option(help="First proportional gain \\[-].")] = 0.5,
-    kp_factor: Annotated[float, typer.Option(help="Ramp factor between trials \\[-].")] = 1.4,
-    kp_max: Annotated[float, typer.Option(help="Largest gain tried \\[-].")] = 40.0,
-    inertia: Annotated[bool, typer.Option(help="Inertia emulation during the experiment.")] = True,
-    seed: Annotated[int, typer.Option(help="Seed of the virtual rig.")] = 0,
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object (SI units).")] = False,
-) -> None:
-    """Tune the emulator's compensation PI on the rig: Kp ramp until the torque error oscillates, then Ki.
-
-    One line per trial, then the gains; the result goes into `windcontrol emulate` as the loop's kp/ki.
-    JSON (SI): kp \\[-], ki \\[1/s], ku \\[-], tu \\[s], rule, trials, verification.
-    """
-    import tempfile
-
-    from windcontrol.emulator.rig import RigControl
-    from windcontrol.emulator.session import read_port_file, start_virtual_rig, stop_process
-    from windcontrol.emulator.tuning import TuningSettings, tune_compensation
-
-    settings = TuningSettings(wind=wind, load=load, rule=rule, kp_start=kp_start, kp_factor=kp_factor,
-                              kp_max=kp_max, inertia_emulation=inertia)
-    say = (lambda text: None) if as_json else \
-        (lambda text: console.print(text, markup=False, highlight=False, soft_wrap=True))
-    with tempfile.TemporaryDirectory(prefix="windcontrol-tune-") as tmp:
-        proc = ctl = None
-        try:
-            if rig == "virtual":
-                proc, ports = start_virtual_rig(Path(tmp) / "ports.json", seed=seed, load=load)
-                ctl = RigControl(ports["control"])
-            else:
-                ports = read_port_file(rig)
-            result = tune_compensation(turbine, ports, settings, rig_control=ctl, progress=say)
-        finally:
-            if ctl is not None:
-                ctl.close()
-            if proc is not None:
-                stop_process(proc)
-    if as_json:
-        _print_json(result.summary())
-        return
-    console.print(f"Kp = {result.kp:.4g}, Ki = {result.ki:.4g} 1/s (Ku = {result.ku:.4g}, "
-                  f"Tu = {result.tu * 1e3:.1f} ms, {result.rule})", markup=False, highlight=False)
+emulator_cli.register(app)
 
 
 def _parse_winds(spec: str) -> list[float]:

@@ -1,0 +1,108 @@
+"""The one registry of the end-to-end studies (``windcontrol study NAME``, ``windcontrol study --list``).
+
+Each study is named here once, with its settings class (which has ``quick(seed)``), the factory of its default
+settings and its ``run(settings, out, progress=...)``. The study modules are heavy to import (JAX, the models they
+build), so an entry names them by module path and imports them on first use: listing the studies imports none.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from windcontrol.errors import ConfigError
+
+__all__ = ["Study", "STUDIES", "study", "study_names"]
+
+
+@dataclass(frozen=True)
+class Study:
+    """One study of the registry.
+
+    Attributes
+    ----------
+    name : str
+        The name on the command line (``windcontrol study NAME``).
+    description : str
+        One line for ``windcontrol study --list``.
+    module : str
+        The module (below ``windcontrol.studies``) that holds ``run(settings, out, progress=...)``.
+    settings_module : str
+        The module (below ``windcontrol.studies``) that holds the settings class.
+    settings_class : str
+        The name of the settings class; it has ``quick(seed)`` and, unless ``default`` says otherwise, a ``seed``
+        keyword.
+    default : Callable[[type, Any, int], Any] | None
+        ``default(settings_class, settings_module, seed)`` builds the full-size settings, where ``cls(seed=seed)``
+        does not (None: ``cls(seed=seed)``).
+    """
+
+    name: str
+    description: str
+    module: str
+    settings_module: str
+    settings_class: str
+    default: Callable[[type, Any, int], Any] | None = None
+
+    def _import(self, module: str) -> Any:
+        return importlib.import_module(f"windcontrol.studies.{module}")
+
+    def settings_type(self) -> type:
+        """The settings class (imports the study)."""
+        return getattr(self._import(self.settings_module), self.settings_class)
+
+    def settings(self, seed: int, quick: bool = False) -> Any:
+        """The study's settings: ``quick(seed)`` (reduced sizes) or its full-size default, both seeded by ``seed``."""
+        cls = self.settings_type()
+        if quick:
+            return cls.quick(seed=seed)
+        if self.default is not None:
+            return self.default(cls, self._import(self.settings_module), seed)
+        return cls(seed=seed)
+
+    def run(self, settings: Any, out: str | Path, progress: Callable[[str], None] | None = None) -> Any:
+        """Run the study with ``settings`` and write its report under ``out``; ``progress(stage)`` after each stage.
+        Returns the study's result (its ``report_path`` names the report)."""
+        return self._import(self.module).run(settings, out, progress=progress)
+
+
+def _dtd_default(cls: type, module: Any, seed: int) -> Any:
+    from windcontrol.studies.dtd_autotune import AutotuneSettings
+
+    return cls(autotune=AutotuneSettings(seed=seed))
+
+
+#: The studies, in the order ``--list`` prints them and the unknown-name error names them.
+STUDIES: tuple[Study, ...] = (
+    Study("novak1995", "Novak et al. (1995) on the nwp400 turbine: identify, design, compare (linear and "
+          "non-linear)", "novak1995", "novak1995", "NovakSettings"),
+    Study("dtd-autotune", "drive-train damper: manual (model-based) vs automatically tuned, shaft-torque DELs on "
+          "drive-train variants of the NREL 5-MW", "dtd_autotune", "dtd_autotune_report", "StudySettings",
+          _dtd_default),
+    Study("crane", "electro-hydraulic crane swing (Andersson & Majuri 2011): estimation and control on a second "
+          "plant", "crane", "crane", "CraneSettings"),
+    Study("emulator", "emulator validation: the real-time loop against the virtual rig through its serial ports",
+          "emulator_validation", "emulator_validation", "ValidationSettings"),
+    Study("predictive", "predictive and cyclic pitch (Bottasso): PID, LQR, NMPC and RAPC on gusts, iced rotor, "
+          "collective vs cyclic", "predictive_study", "predictive_study", "PredictiveSettings"),
+    Study("full-range", "full-range operation: supervisor state diagram, yaw logic, constant-speed vs "
+          "constant-TSR energy yield", "full_range", "full_range", "FullRangeSettings"),
+    Study("rosco", "windcontrol against ROSCO side by side on the same plant and Kaimal winds", "rosco_study",
+          "rosco_study", "RoscoSettings"),
+)
+
+
+def study_names() -> tuple[str, ...]:
+    """The names of the registered studies, in registry order."""
+    return tuple(s.name for s in STUDIES)
+
+
+def study(name: str) -> Study:
+    """The registered study called ``name``; a ``ConfigError`` naming the known ones where there is none."""
+    for s in STUDIES:
+        if s.name == name:
+            return s
+    raise ConfigError(f"study: expected one of {list(study_names())}, found {name!r}")

@@ -29,7 +29,7 @@ def test_study_list_names_every_study_with_a_description(capsys):
     assert code == 0 and err == "", err
     lines = out.splitlines()
     assert [ln.split()[0] for ln in lines] == list(KNOWN), out
-    for ln, name in zip(lines, KNOWN):
+    for ln, name in zip(lines, KNOWN, strict=True):
         description = ln[len(name):].strip()
         assert len(description) > 20, ln  # a one-line description, not just the name
 
@@ -61,8 +61,16 @@ def test_missing_study_name_is_one_line(capsys):
 def test_registry_builds_the_settings_the_cli_built_by_hand():
     """For each study, ``settings(seed, quick)`` equals what cli.py's if/elif constructed before the registry
     (written out here from that code), quick and full size, at a seed other than every default."""
-    from windcontrol.studies import (crane, dtd_autotune, dtd_autotune_report, emulator_validation, full_range,
-                                     novak1995, predictive_study, rosco_study)
+    from windcontrol.studies import (
+        crane,
+        dtd_autotune,
+        dtd_autotune_report,
+        emulator_validation,
+        full_range,
+        novak1995,
+        predictive_study,
+        rosco_study,
+    )
     from windcontrol.studies.registry import study
 
     seed = 5

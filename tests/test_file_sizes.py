@@ -13,10 +13,7 @@ _PACKAGE = Path(windcontrol.__file__).parent
 _REPO = _PACKAGE.parent.parent  # src/windcontrol -> the repository (an editable install)
 
 #: path relative to the repository -> why it is still over the limit
-_OVER: dict[str, str] = {
-    "src/windcontrol/emulator/loop.py": "839 lines: the emulator library was another developer's in session 6, so "
-                                        "its split waits for the next round (issue 25 item 6)",
-}
+_OVER: dict[str, str] = {}
 
 
 def _too_long(root: Path, files: list[Path]) -> dict[str, int]:

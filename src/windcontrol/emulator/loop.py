@@ -51,6 +51,8 @@ from windcontrol.emulator.supervision import (
     MAX_MESSAGE,
     channel_pair,
     parent_alive,
+    parent_going,
+    realtime_priority,
     set_parent_death_signal,
 )
 from windcontrol.errors import ConfigError, DeviceError, SafetyTrip
@@ -734,7 +736,7 @@ def run_emulator_process(spec: LoopProcessSpec, channel: socket.socket | None = 
         except DeviceError as exc:  # nothing runs yet: report it to the parent and leave (the finally zeroes)
             _startup_failed(spec, exc)
         emu.run(spec.duration, stop)
-        if termed and parent_pid is not None and not emu.parent_lost and _parent_going(parent_pid, termed[0]):
+        if termed and parent_pid is not None and not emu.parent_lost and parent_going(parent_pid, termed[0]):
             emu.supervisor_lost("the emulate process (its supervisor) died (parent-death signal)")
             emu.final_tick()
         log.info("loop stopped: %s", emu.stats.summary())
@@ -743,47 +745,6 @@ def run_emulator_process(spec: LoopProcessSpec, channel: socket.socket | None = 
     if emu.parent_lost:  # torque 0 written, logs closed: leave now, without the interpreter's slow teardown
         logging.shutdown()
         os._exit(0)
-
-
-#: SCHED_FIFO priority of the loop process (1–99; above every normal process, below the kernel's own threads)
-REALTIME_PRIORITY = 20
-
-
-def realtime_priority(priority: int = REALTIME_PRIORITY) -> str:
-    """Give this process a real-time scheduling class, as a rig's control loop should have: ``SCHED_FIFO`` at
-    ``priority`` where allowed (root or CAP_SYS_NICE), else the best nice value allowed; returns what it got.
-
-    The loop sleeps most of each period (a 100 Hz tick takes well under 1 ms), so a real-time class costs the
-    other processes little; what it buys is a tick that is not delayed by the page's web server, the browser or
-    a load test sharing the cores. The kernel's real-time throttling (``sched_rt_runtime_us``, 95 % by default)
-    still bounds a runaway loop. Where neither is permitted the loop runs at normal priority (logged).
-    """
-    if hasattr(os, "sched_setscheduler"):
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            return f"SCHED_FIFO {priority}"
-        except (PermissionError, OSError) as exc:
-            log.info("emulator loop: no real-time scheduling (%s); trying a higher nice priority", exc)
-    try:
-        os.setpriority(os.PRIO_PROCESS, 0, -10)
-        return "nice -10"
-    except (PermissionError, OSError) as exc:
-        log.info("emulator loop: runs at normal priority (%s)", exc)
-        return "normal"
-
-
-def _parent_going(parent_pid: int, since: float, wait: float = 0.05) -> bool:
-    """True if the parent is gone within ``wait`` [s] of a SIGTERM received at ``since`` (monotonic [s]).
-
-    The parent-death signal comes when the thread that started this process ends; while the rest of a killed
-    multi-threaded parent is still going down, getppid() still names it, so a SIGTERM with the parent seemingly
-    alive is judged only after this short wait.
-    """
-    while time.monotonic() < since + wait:
-        if not parent_alive(parent_pid):
-            return True
-        time.sleep(0.002)
-    return not parent_alive(parent_pid)
 
 
 def record_run(spec: LoopProcessSpec, seconds: float, *, on_tick: Callable[[Emulator, dict], None] | None = None,

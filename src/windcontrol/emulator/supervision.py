@@ -20,8 +20,10 @@ import logging
 import os
 import signal
 import socket
+import time
 
-__all__ = ["set_parent_death_signal", "parent_alive", "channel_pair", "HEARTBEAT", "MAX_MESSAGE"]
+__all__ = ["set_parent_death_signal", "parent_alive", "parent_going", "channel_pair", "realtime_priority",
+           "REALTIME_PRIORITY", "HEARTBEAT", "MAX_MESSAGE"]
 
 log = logging.getLogger(__name__)
 
@@ -62,3 +64,44 @@ def channel_pair() -> tuple[socket.socket, socket.socket]:
     parent, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     parent.setblocking(False)
     return parent, child
+
+
+#: SCHED_FIFO priority of the loop process (1–99; above every normal process, below the kernel's own threads)
+REALTIME_PRIORITY = 20
+
+
+def realtime_priority(priority: int = REALTIME_PRIORITY) -> str:
+    """Give this process a real-time scheduling class, as a rig's control loop should have: ``SCHED_FIFO`` at
+    ``priority`` where allowed (root or CAP_SYS_NICE), else the best nice value allowed; returns what it got.
+
+    The loop sleeps most of each period (a 100 Hz tick takes well under 1 ms), so a real-time class costs the
+    other processes little; what it buys is a tick that is not delayed by the page's web server, the browser or
+    a load test sharing the cores. The kernel's real-time throttling (``sched_rt_runtime_us``, 95 % by default)
+    still bounds a runaway loop. Where neither is permitted the loop runs at normal priority (logged).
+    """
+    if hasattr(os, "sched_setscheduler"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            return f"SCHED_FIFO {priority}"
+        except (PermissionError, OSError) as exc:
+            log.info("emulator loop: no real-time scheduling (%s); trying a higher nice priority", exc)
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, -10)
+        return "nice -10"
+    except (PermissionError, OSError) as exc:
+        log.info("emulator loop: runs at normal priority (%s)", exc)
+        return "normal"
+
+
+def parent_going(parent_pid: int, since: float, wait: float = 0.05) -> bool:
+    """True if the parent is gone within ``wait`` [s] of a SIGTERM received at ``since`` (monotonic [s]).
+
+    The parent-death signal comes when the thread that started this process ends; while the rest of a killed
+    multi-threaded parent is still going down, getppid() still names it, so a SIGTERM with the parent seemingly
+    alive is judged only after this short wait.
+    """
+    while time.monotonic() < since + wait:
+        if not parent_alive(parent_pid):
+            return True
+        time.sleep(0.002)
+    return not parent_alive(parent_pid)

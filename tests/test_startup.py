@@ -48,3 +48,14 @@ def test_a_users_own_jax_cache_setting_wins(tmp_path):
     _run("import windcontrol; " + JIT, WINDCONTROL_CACHE_DIR=str(tmp_path / "ours"),
          JAX_COMPILATION_CACHE_DIR=str(tmp_path / "theirs"))
     assert _files(tmp_path / "ours") == [] and len(_files(tmp_path / "theirs")) >= 1
+
+
+@pytest.mark.parametrize("order", ["import windcontrol, jax", "import windcontrol, jax.numpy"])
+def test_cpu_runs_inline_when_windcontrol_is_imported_first(order):
+    """JAX (0.10) does not read JAX_CPU_ENABLE_ASYNC_DISPATCH from the environment: before it was set through
+    jax.config on JAX's import, ``import windcontrol`` first left async dispatch on (the stepping driver then spent
+    ~2x the CPU per step). JAX imported first was already covered (jax.config.update at windcontrol's import)."""
+    code = order + "; import jax; print(jax.config.read('jax_cpu_enable_async_dispatch'))"
+    assert _run(code) == "False"
+    if order.endswith("jax"):
+        assert _run(code, JAX_CPU_ENABLE_ASYNC_DISPATCH="1") == "True"   # the user's own setting wins

@@ -12,7 +12,9 @@ Start-up, the same way (environment defaults JAX reads when it is first imported
   process skips XLA compilation of the loops it already compiled once (``cache_dir()`` says where).
 * CPU computations run inline in the calling thread (``JAX_CPU_ENABLE_ASYNC_DISPATCH=0``): the stepping driver makes
   one small call per controller step and reads its result at once, so the hand-off to a dispatch thread was pure
-  overhead (≈ 2× the steps per CPU-second, BENCHMARKS.md); large jitted runs are unaffected.
+  overhead (≈ 2× the steps per CPU-second, BENCHMARKS.md); large jitted runs are unaffected. JAX (0.10) does not
+  read this option from the environment, so a one-shot import hook sets it (``jax.config.update``, from the
+  environment value, the user's if set) right after ``jax`` is first imported, before any computation.
 """
 
 from __future__ import annotations
@@ -43,6 +45,49 @@ def _jax_defaults() -> dict[str, Any]:
     return {k: v for k, v in out.items() if k not in os.environ}
 
 
+# JAX options that JAX does not read from the environment itself (its "flags"): set from it by jax.config.update
+_UNREAD_BY_JAX = ("JAX_CPU_ENABLE_ASYNC_DISPATCH",)
+
+
+def _set_unread_options(jax_module: Any) -> None:
+    """Apply the environment values of :data:`_UNREAD_BY_JAX` to an imported ``jax`` (booleans)."""
+    for name in _UNREAD_BY_JAX:
+        val = os.environ.get(name)
+        if val is None:
+            continue
+        try:
+            jax_module.config.update(name.lower(), val.strip().lower() in ("1", "true", "yes", "on"))
+        except (AttributeError, ValueError) as exc:  # a JAX without the option
+            import logging
+
+            logging.getLogger(__name__).debug("JAX option %s not set: %s", name, exc)
+
+
+class _AfterJaxImport:
+    """One-shot import hook (``sys.meta_path``): finds ``jax`` with the other finders and, once its module has run,
+    applies :func:`_set_unread_options` (before any computation, so the CPU client is created with them)."""
+
+    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> Any:
+        if fullname != "jax":
+            return None
+        import importlib.util
+
+        if self in sys.meta_path:
+            sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(fullname)
+        loader = getattr(spec, "loader", None)
+        run = getattr(loader, "exec_module", None)
+        if run is None:
+            return spec
+
+        def exec_module(module: Any) -> None:
+            run(module)
+            _set_unread_options(module)
+
+        loader.exec_module = exec_module  # this loader object serves the jax package only
+        return spec
+
+
 if "jax" in sys.modules:  # already imported: set its options directly (before its first computation they apply)
     _jax = sys.modules["jax"]
     _jax.config.update("jax_enable_x64", True)
@@ -57,6 +102,7 @@ else:
     for _k, _v in _jax_defaults().items():
         os.environ[_k] = str(int(_v)) if isinstance(_v, bool) else str(_v)
     os.environ["JAX_ENABLE_X64"] = "1"
+    sys.meta_path.insert(0, _AfterJaxImport())
 
 from windcontrol.errors import (  # noqa: E402
     ConfigError,

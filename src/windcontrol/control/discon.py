@@ -95,6 +95,8 @@ os.environ.setdefault("GFORTRAN_UNBUFFERED_PRECONNECTED", "y")
 _LOADED_ORIGINALS: dict[str, ctypes.CDLL] = {}
 
 _FLOAT_P = ctypes.POINTER(ctypes.c_float)
+_F64 = np.dtype(np.float64)
+_TWO_PI = 2.0 * math.pi
 
 
 def _load_original(path: Path) -> ctypes.CDLL:
@@ -187,16 +189,24 @@ class DisconSession:
     messages: list[str] = field(default_factory=list)
     finished: bool = False
     failed: bool = False
+    ratio: float = 1.0          # gearbox ratio [-] (the swap array is on the generator side)
+    ptr: Any = None             # the swap array and aviFAIL as ctypes arguments (made once: they cost µs per call)
+    fail_p: Any = None
+
+    def __post_init__(self) -> None:
+        self.ptr = self.swap.ctypes.data_as(_FLOAT_P)
+        self.fail_p = ctypes.byref(self.fail)
 
     def call(self, status: int, capture: bool) -> None:
         """One DISCON call with ``status``; raises DeviceError when aviFAIL < 0."""
         self.swap[_STATUS] = status
-        self.fail.value = 0
-        ptr = self.swap.ctypes.data_as(_FLOAT_P)
+        fail = self.fail
+        fail.value = 0
+        ptr = self.ptr
         if capture:
             log = self.folder / "stdout.txt"
             with _CaptureStdout(log):
-                self.fn(ptr, ctypes.byref(self.fail), self.infile, self.outname, self.msg)
+                self.fn(ptr, self.fail_p, self.infile, self.outname, self.msg)
                 _flush_fortran(self.lib)
             text = log.read_text(errors="replace").strip()
             log.unlink()
@@ -204,8 +214,8 @@ class DisconSession:
                 self.messages.append(text)
                 _log.debug("DISCON printed: %s", text)
         else:
-            self.fn(ptr, ctypes.byref(self.fail), self.infile, self.outname, self.msg)
-        if self.fail.value < 0:
+            self.fn(ptr, self.fail_p, self.infile, self.outname, self.msg)
+        if fail.value < 0:
             self.failed = True
             text = " ".join(self.msg.value.decode(errors="replace").split())
             text = text.replace(str(self.folder) + os.sep, "")
@@ -335,7 +345,7 @@ class DisconController:
         infile_b = str(inf).encode() + b"\0"
         out_b = str(root).encode() + b"\0"
         s = DisconSession(folder, lib, fn, np.zeros(self.swap_size, np.float32), ctypes.c_int(0), infile_b, out_b,
-                          ctypes.create_string_buffer(self.msg_size))
+                          ctypes.create_string_buffer(self.msg_size), ratio=float(self.turbine.gearbox_ratio))
         self._fill_constants(s.swap, len(infile_b), len(out_b))
         return s
 
@@ -376,13 +386,14 @@ class DisconController:
         if state.finished:
             raise ConfigError("DisconController: expected a running session, found one already finished "
                               "(call init again)")
-        s, sw, tb = state, state.swap, self.turbine
-        y = np.asarray(measurement, dtype=float)
-        w_g, w_r, beta, q_g, power, wind, tower_v = (float(v) for v in y[:7])
-        N = tb.gearbox_ratio
+        s, sw, dt, k = state, state.swap, self.dt, state.k
+        if not (type(measurement) is np.ndarray and measurement.dtype == _F64):
+            measurement = np.asarray(measurement, dtype=float)
+        w_g, w_r, beta, q_g, power, wind, tower_v = measurement[:7].tolist()
+        N = s.ratio
         tf = float(t)
-        if s.k > 0:
-            s.azimuth = (s.azimuth + w_r * self.dt) % (2.0 * math.pi)
+        if k > 0:
+            s.azimuth = (s.azimuth + w_r * dt) % _TWO_PI
         sw[_TIME] = tf
         sw[_PITCH1] = sw[_PITCH2] = sw[_PITCH3] = beta
         sw[_POWER_SHAFT] = q_g * w_g
@@ -391,12 +402,12 @@ class DisconController:
         sw[_ROTOR_SPEED] = w_r
         sw[_GEN_TORQUE] = q_g / N
         sw[_WIND] = wind
-        sw[_FA_ACC] = 0.0 if s.k == 0 else (tower_v - s.tower_v) / self.dt
+        sw[_FA_ACC] = 0.0 if k == 0 else (tower_v - s.tower_v) / dt
         sw[_AZIMUTH] = s.azimuth
         s.tower_v = tower_v
-        s.call(0 if s.k == 0 else 1, capture=s.k == 0)
-        n_bl = int(sw[_N_BLADES])
-        pitch = float(np.mean(sw[_PITCH_DEM1:_PITCH_DEM1 + min(max(n_bl, 1), 3)]))
+        s.call(0 if k == 0 else 1, capture=k == 0)
+        n_bl = min(max(int(sw[_N_BLADES]), 1), 3)
+        pitch = sum(sw[_PITCH_DEM1:_PITCH_DEM1 + n_bl].tolist()) / n_bl   # mean of the blades' demands (float64)
         torque = float(sw[_TORQUE_DEM]) * N
         if not (math.isfinite(pitch) and math.isfinite(torque)):
             s.k += 1

@@ -1,9 +1,11 @@
 """Stepping driver: the same plant, sensor, actuator and logging pieces as :func:`~windcontrol.sim.simulate`, but the
 controller is called from Python once per controller sample — for plain-Python (non-traceable) controllers, user
 code, DISCON libraries and the emulator. Each controller period is ONE small jitted call of the core's pieces
-(actuate, integrate, measure) that takes only arrays: the plant state stays on the device (donated buffers) and one
-short vector (measurement, finiteness flag, logs) comes back per step, so the trajectory equals the jitted
-driver's to rounding at ≥ 20,000 controller steps/s (BENCHMARKS.md).
+(actuate, integrate, measure) with one flat float64 vector in (the loop state: plant state, held inputs, sensor
+delay buffer, step counter; it lives on the host between calls) and one out (the next loop state, the next
+measurement, a finiteness flag and the logs of the period); the constants of the run (wind, sensor draws, sensor and
+actuator values) sit in one device vector built once, and the plant parameters are compiled in. The trajectory
+equals the jitted driver's to rounding; logs go into preallocated rows (figures in BENCHMARKS.md).
 
 Use :func:`simulate_stepping` for a whole run, or :class:`Stepper` to drive the loop yourself::
 
@@ -19,7 +21,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -34,49 +36,123 @@ from windcontrol.sim.core import (
     advance_period,
     initial_delay_buffer,
     measure_signals,
+    pick_signals,
     sensor_draws,
 )
-from windcontrol.sim.engine import ActuatorLimits, BakedParams, prepare_run, unbaked
+from windcontrol.sim.engine import ActuatorLimits, BakedParams, prepare_run
 from windcontrol.sim.result import SimResult
 from windcontrol.sim.sensors import Sensor
 
 __all__ = ["Stepper", "simulate_stepping"]
 
 
+class _Layout(NamedTuple):
+    """Static offsets of the flat float64 vectors of the stepping driver.
+
+    The step vector ``o`` (the output of one step and the input of the next): ``[x (n_x) | u (n_u) | delay buffer
+    ((D + 1) · m, empty without delays) | k | measurement (m) | finite flag | states at the r log points of the
+    period (r · n_x, only when r > 1)]``; its first ``n_s`` entries are the loop state. The constants ``C`` (built
+    once per run): ``[wind ((n_steps + 1) · n_d) | sensor draws (n_ctrl · m, empty without noise) | noise std (m) |
+    resolution (m) | lower (n_c) | upper (n_c) | rate (n_c)]``.
+    """
+
+    n_x: int
+    n_u: int
+    n_buf: int      # rows of the delay buffer (0: none)
+    m: int          # measured signals
+    n_c: int        # commands
+    n_d: int
+    n_w: int        # wind samples (n_steps + 1)
+    n_z: int        # sensor-draw rows (n_ctrl, 0 without noise)
+    r: int          # log points per controller period
+
+    @property
+    def n_s(self) -> int:
+        return self.n_x + self.n_u + self.n_buf * self.m + 1
+
+    @property
+    def i_ok(self) -> int:
+        return self.n_s + self.m
+
+    @property
+    def o_z(self) -> int:
+        return self.n_w * self.n_d
+
+    @property
+    def o_p(self) -> int:
+        return self.o_z + self.n_z * self.m
+
+
+def _layout(S: LoopSpec, n_x: int) -> _Layout:
+    m = len(S.meas_idx)
+    D = max(S.sensors.delays, default=0)
+    return _Layout(n_x, S.n_u, D + 1 if D > 0 else 0, m, len(S.cmd_idx), S.n_d, S.n_ctrl * S.M + 1,
+                   S.n_ctrl if S.sensors.has_noise else 0, S.r)
+
+
+class _Fns(NamedTuple):
+    first: Any      # (x0, u0, C, pp) -> o_0
+    tick: Any       # (o_k, cmd, C, pp) -> o_k+1
+    signals: Any    # (x, u, d, pp) rows -> logged plant signals, or None (no output function needed)
+
+
 @functools.lru_cache(maxsize=32)
-def _tick_fns(S: LoopSpec, baked: BakedParams | None):
-    """The two jitted calls of the stepping driver: ``first`` (the measurement at sample 0) and ``tick[want_log]``
-    (actuate, integrate one controller period, take the next measurement). Arrays only: the loop state (x, u,
-    delay buffer) stays on the device between calls (donated, updated in place); per step ONE small vector comes
-    back to the host: the next measurement, the finiteness flag and the logs of the period."""
-    M, n_d = S.M, S.n_d
+def _tick_fns(S: LoopSpec, baked: BakedParams | None, L: _Layout) -> _Fns:
+    """The jitted pieces of the stepping driver (see :class:`_Layout`): ``first`` (the step vector at sample 0) and
+    ``tick`` (actuate, integrate one controller period, take the next measurement): one device vector in and one
+    out per controller step, the constants of the run in ``C``, the plant parameters compiled in (``pp`` is None
+    then). The logged signals are not computed per step: the host keeps the states, inputs and disturbances of the
+    log points, and ``signals`` evaluates the output function on all of them at once (in :meth:`Stepper.result`).
+    """
+    M, n_d, m, n_c, n_s = S.M, L.n_d, L.m, L.n_c, L.n_s
+    o_z, o_p = L.o_z, L.o_p
+    # states at the block starts of a period (the log points inside it): pick_signals of x only, no outputs
+    S_x = replace(S, log_idx=tuple(("x", i) for i in range(L.n_x)))
 
-    def inputs(inp: LoopInputs) -> LoopInputs:
-        return inp if baked is None else inp._replace(**baked.fields())
+    def params(pp: Any) -> Any:
+        return pp if baked is None else baked.fields()["plant_params"]
 
-    def first(inp, W, Z):
-        inp = inputs(inp)
-        buf = initial_delay_buffer(S, inp._replace(wind=W))
-        z = Z[0] if S.sensors.has_noise else None
-        return measure_signals(S, inp, inp.x0, inp.u0, W[0], z, buf)
+    def inputs(C: jax.Array, pp: Any) -> LoopInputs:
+        p = [C[o_p + i * m:o_p + (i + 1) * m] for i in range(2)]
+        a = [C[o_p + 2 * m + i * n_c:o_p + 2 * m + (i + 1) * n_c] for i in range(3)]
+        return LoopInputs(params(pp), None, None, None, None, None, p[0], p[1], a[0], a[1], a[2])
 
-    def make(want_log: bool):
-        def tick(x, u, buf, cmd, k, inp, W, Z):
-            inp = inputs(inp)
-            u = actuate(S, inp, u, cmd)
-            d0k = jax.lax.dynamic_slice(W, (k * M, 0), (M, n_d))
-            d1k = jax.lax.dynamic_slice(W, (k * M + 1, 0), (M, n_d))
-            x, logs = advance_period(S, inp.plant_params, x, u, d0k, d1k, want_log)
-            kn = k + 1
-            z = jax.lax.dynamic_index_in_dim(Z, kn, keepdims=False) if S.sensors.has_noise else None
-            dn = jax.lax.dynamic_index_in_dim(W, kn * M, keepdims=False)
-            meas, buf = measure_signals(S, inp, x, u, dn, z, buf)
-            ok = jnp.all(jnp.isfinite(x)).astype(jnp.float64)[None]
-            return x, u, buf, jnp.concatenate([meas, ok, logs.reshape(-1)])
+    def draw(C: jax.Array, k: Any) -> jax.Array | None:
+        if not S.sensors.has_noise:
+            return None
+        return jax.lax.dynamic_slice(C, (o_z + k * m,), (m,))
 
-        return jax.jit(tick, donate_argnums=(0, 1, 2))
+    def flat(*parts: Any) -> jax.Array:
+        return jnp.concatenate([jnp.asarray(v, dtype=jnp.float64).reshape(-1) for v in parts if v is not None])
 
-    return jax.jit(first), (make(False), make(True))
+    def first(x0, u0, C, pp):
+        inp = inputs(C, pp)
+        W = C[:o_z].reshape(L.n_w, n_d)
+        buf = initial_delay_buffer(S, inp._replace(x0=x0, u0=u0, wind=W))
+        meas, buf = measure_signals(S, inp, x0, u0, W[0], draw(C, 0), buf)
+        return flat(x0, u0, buf, 0.0, meas, 1.0, jnp.zeros(L.r * L.n_x if L.r > 1 else 0))
+
+    def tick(o, cmd, C, pp):
+        inp = inputs(C, pp)
+        x, u, kf = o[:L.n_x], o[L.n_x:L.n_x + L.n_u], o[n_s - 1]
+        buf = o[L.n_x + L.n_u:n_s - 1].reshape(L.n_buf, m) if L.n_buf else None
+        k = kf.astype(jnp.int32)
+        u = actuate(S, inp, u, cmd)
+        wk = jax.lax.dynamic_slice(C, (k * (M * n_d),), ((M + 1) * n_d,)).reshape(M + 1, n_d)
+        x, xs = advance_period(S_x, inp.plant_params, x, u, wk[:-1], wk[1:], L.r > 1)
+        # the next sample's draw (after the last step the index clamps: that measurement is never used)
+        meas, buf = measure_signals(S, inp, x, u, wk[-1], draw(C, jnp.minimum(k + 1, max(L.n_z - 1, 0))), buf)
+        ok = jnp.all(jnp.isfinite(x)).astype(jnp.float64)
+        return flat(x, u, buf, kf + 1.0, meas, ok, xs if L.r > 1 else None)
+
+    signals = None
+    if any(kind == "y" for kind, _ in S.log_idx):
+        def rows(x, u, d, pp):
+            p = params(pp)
+            return jax.vmap(lambda xi, ui, di: pick_signals(S, S.log_idx, xi, ui, di, p))(x, u, d)
+
+        signals = jax.jit(rows)
+    return _Fns(jax.jit(first), jax.jit(tick), signals)
 
 
 class Stepper:
@@ -103,24 +179,28 @@ class Stepper:
         prep.metadata["driver"] = "stepping"
         S = self._S = replace(prep.S, controller=None)
         self._prep = prep
-        dyn = prep.dyn._replace(ctrl_params=None)
+        dyn = prep.dyn
         # the plant parameters always compiled in: every leaf passed per call would cost dispatch time
         baked = BakedParams.of(None, dyn.plant_params, max_size=1 << 24)
-        first, self._ticks = _tick_fns(S, baked)
-        self._W = dyn.wind
-        m = len(S.meas_idx)
-        # the jitted driver's draws (after the last step the index clamps: that measurement is never used)
-        self._Z = sensor_draws(dyn.key, S.n_ctrl, m) if S.sensors.has_noise else jnp.zeros((0, m))
-        self._inp = unbaked(dyn._replace(wind=None, key=None), baked)
-        meas, self._buf = first(self._inp, self._W, self._Z)
-        self._meas: np.ndarray = np.asarray(meas)
-        self._x = jnp.array(dyn.x0, copy=True)   # owned (donated to each tick)
-        self._u = jnp.array(dyn.u0, copy=True)
-        self._m = m
-        self._n_cmd = len(S.cmd_idx)
+        L = self._L = _layout(S, int(dyn.x0.shape[0]))
+        self._fns = _tick_fns(S, baked, L)
+        parts = [dyn.wind.reshape(-1)]
+        if S.sensors.has_noise:  # the jitted driver's draws
+            parts.append(sensor_draws(dyn.key, S.n_ctrl, L.m).reshape(-1))
+        self._C = jnp.concatenate([*parts, dyn.std, dyn.res, dyn.lo, dyn.hi, dyn.rate])
+        self._pp = None if baked is not None else dyn.plant_params
+        self._W = np.asarray(dyn.wind)
+        self._dev = self._fns.first(dyn.x0, dyn.u0, self._C, self._pp)   # the step vector, on the device ...
+        self._o: np.ndarray = np.asarray(self._dev)                      # ... and read on the host
         self._k = 0
-        self._logs: list[np.ndarray] = []
-        self._meas_log: list[np.ndarray] = []
+        self._n = S.n_ctrl
+        # what the log needs, per logging controller step (preallocated): the states at its r log points, the
+        # inputs applied in the period, the measurement
+        rows = -(-S.n_ctrl // S.q)
+        self._X = np.zeros((rows, L.r * L.n_x))
+        self._U = np.zeros((rows, L.n_u))
+        self._Y = np.zeros((rows if S.log_meas else 0, L.m))
+        self._n_logged = 0
 
     # -- loop --------------------------------------------------------------------------------------------
     @property
@@ -130,18 +210,19 @@ class Stepper:
 
     @property
     def done(self) -> bool:
-        return self._k >= self._S.n_ctrl
+        return self._k >= self._n
 
     @property
     def state(self) -> np.ndarray:
         """Current plant state [SI]."""
-        return np.asarray(self._x)
+        return self._o[:self._L.n_x].copy()
 
     def measure(self) -> np.ndarray:
-        """The measurement at the current sample (through the sensor models), ``controller.measurement_names``."""
-        if self._k >= self._S.n_ctrl:
+        """The measurement at the current sample (through the sensor models), ``controller.measurement_names``
+        (read-only)."""
+        if self._k >= self._n:
             raise ConfigError(f"measure: the run ended at {self.t:g} s, found another call")
-        return self._meas
+        return self._o[self._L.n_s:self._L.i_ok]
 
     def apply(self, command: Any) -> None:
         """Apply ``command`` (``controller.command_names``) through the actuator limits and integrate one
@@ -150,47 +231,96 @@ class Stepper:
         Raises
         ------
         ConfigError
-            Wrong command length.
+            The run has ended, or a wrong command length.
         SimulationError
             A state became non-finite (``.partial`` holds the log until then).
         """
+        self.measure()
+        cmd = _command(command, self._L.n_c)
+        k, prev = self._k, self._o
+        dev = self._fns.tick(self._dev, cmd, self._C, self._pp)
+        o = np.asarray(dev)
+        if k % self._S.q == 0:
+            self._log(k, prev, o)
+        if o[self._L.i_ok] != 1.0:
+            self._diverged(o)
+        self._dev, self._o, self._k = dev, o, k + 1
+
+    def _log(self, k: int, prev: np.ndarray, o: np.ndarray) -> None:
+        """Keep what the log needs of controller step ``k`` (``prev``/``o``: the step vectors before/after)."""
+        L, j = self._L, k // self._S.q
+        self._X[j] = prev[:L.n_x] if L.r == 1 else o[L.i_ok + 1:]
+        self._U[j] = o[L.n_x:L.n_x + L.n_u]
+        if self._S.log_meas:
+            self._Y[j] = prev[L.n_s:L.i_ok]
+        self._n_logged = j + 1
+
+    def _diverged(self, o: np.ndarray) -> None:
         S = self._S
-        meas = self.measure()
-        cmd = np.asarray(command, dtype=np.float64).reshape(-1)
-        if cmd.shape[0] != self._n_cmd:
-            raise ConfigError(f"command: expected {self._n_cmd} values, found shape {np.shape(command)}")
-        want = self._k % S.q == 0
-        x, u, buf, packed = self._ticks[want](self._x, self._u, self._buf, cmd, self._k, self._inp, self._W,
-                                               self._Z)
-        out = np.asarray(packed)
-        m = self._m
-        if want:
-            self._logs.append(out[m + 1:].reshape(S.r, -1))
-            self._meas_log.append(meas)
-        if out[m] != 1.0:
-            xs = np.asarray(x)
-            bad = int(np.argmin(np.isfinite(xs)))
-            t0, t1 = self.t, self.t + S.dt_ctrl
-            part = self.result().truncated(t0 + 0.5 * S.dt_plant)
-            name = self._prep.plant.state_names[bad]
-            raise SimulationError(f"simulation diverged: state {name!r} became non-finite at t = {t1:.6g} s "
-                                  f"(in the controller step from {t0:.6g} s); {part.time.size} logged samples kept "
-                                  "in .partial", time=t1, state=name, partial=part)
-        self._x, self._u, self._buf = x, u, buf
-        self._k += 1
-        self._meas = out[:m]
+        bad = int(np.argmin(np.isfinite(o[:self._L.n_x])))
+        t0, t1 = self.t, self.t + S.dt_ctrl
+        part = self.result().truncated(t0 + 0.5 * S.dt_plant)
+        name = self._prep.plant.state_names[bad]
+        raise SimulationError(f"simulation diverged: state {name!r} became non-finite at t = {t1:.6g} s "
+                              f"(in the controller step from {t0:.6g} s); {part.time.size} logged samples kept "
+                              "in .partial", time=t1, state=name, partial=part)
+
+    def _drive(self, controller: Any, params: Any, cs: Any) -> Any:
+        """Run the loop to the end with ``controller.step`` (the per-step path of :func:`simulate_stepping`: what
+        :meth:`measure`/:meth:`apply` do, with the lookups hoisted); returns the controller state."""
+        S, L = self._S, self._L
+        step, tick, log = controller.step, self._fns.tick, self._log
+        C, pp, q, dt, n = self._C, self._pp, S.q, S.dt_ctrl, self._n
+        n_s, i_ok, n_c = L.n_s, L.i_ok, L.n_c
+        shape, asarray, ndarray, f64 = (n_c,), np.asarray, np.ndarray, np.dtype(np.float64)
+        k, dev, o = self._k, self._dev, self._o
+        try:
+            while k < n:
+                cs, command = step(params, cs, o[n_s:i_ok], k * dt)
+                if not (type(command) is ndarray and command.dtype == f64 and command.shape == shape):
+                    command = _command(command, n_c)
+                new = tick(dev, command, C, pp)
+                o_new = asarray(new)
+                if not k % q:
+                    log(k, o, o_new)
+                if o_new[i_ok] != 1.0:
+                    self._dev, self._o, self._k = dev, o, k
+                    self._diverged(o_new)
+                dev, o = new, o_new
+                k += 1
+        finally:
+            self._dev, self._o, self._k = dev, o, k
+        return cs
 
     def result(self) -> SimResult:
         """What has been logged so far."""
-        S, prep = self._S, self._prep
-        n_sig = len(S.log_idx)
-        logs = np.concatenate(self._logs, axis=0) if self._logs else np.zeros((0, n_sig))
+        S, L, prep = self._S, self._L, self._prep
+        rows = self._n_logged
+        x = self._X.reshape(-1, L.n_x)                       # (rows · r, n_x), all rows (one compiled shape)
+        u = np.repeat(self._U, S.r, axis=0)
+        # the disturbance at each log point: block b of controller step j · q starts at plant step (j q M + b M / r)
+        idx = (np.arange(self._X.shape[0])[:, None] * (S.q * S.M) + np.arange(S.r)[None, :] * (S.M // S.r))
+        d = self._W[idx.reshape(-1)]
+        if self._fns.signals is not None:
+            logs = np.asarray(self._fns.signals(x, u, d, self._pp))
+        else:
+            vec = {"x": x, "u": u, "d": d}
+            logs = np.stack([vec[kind][:, i] for kind, i in S.log_idx], axis=1) if S.log_idx else x[:, :0]
+        logs = logs[:rows * S.r]
         if S.log_meas:
-            m = np.repeat(np.stack(self._meas_log), S.r, axis=0) if self._meas_log else np.zeros((0, len(S.meas_idx)))
-            logs = np.concatenate([logs, m], axis=1)
+            logs = np.concatenate([logs, np.repeat(self._Y[:rows], S.r, axis=0)], axis=1)
+        else:
+            logs = logs.copy()
         n = logs.shape[0]
-        return SimResult(prep.time[:n], {nm: logs[:, j] for j, nm in enumerate(prep.names)},
+        return SimResult(prep.time[:n], {nm: logs[:, i] for i, nm in enumerate(prep.names)},
                          dict(zip(prep.names, prep.units, strict=True)), dict(prep.metadata))
+
+
+def _command(command: Any, n: int) -> np.ndarray:
+    cmd = np.asarray(command, dtype=np.float64).reshape(-1)
+    if cmd.shape[0] != n:
+        raise ConfigError(f"command: expected {n} values, found shape {np.shape(command)}")
+    return cmd
 
 
 class _HashProxy:
@@ -243,9 +373,7 @@ def simulate_stepping(plant: Plant, controller: Any, wind: Any, *, duration: flo
     cs = controller.init(params)
     finish = getattr(controller, "finish", None)  # e.g. a DISCON library's last call (status -1)
     try:
-        while not st.done:
-            cs, cmd = controller.step(params, cs, st.measure(), st.t)
-            st.apply(cmd)
+        cs = st._drive(controller, params, cs)
     finally:
         if finish is not None:
             finish(params, cs)

@@ -3,7 +3,8 @@
 
 Prints:
 
-* the bare cost of one DISCON call [µs] (the library alone, no plant);
+* the bare cost of one DISCON call [µs] (the library and its swap-array wrapper, no plant), replaying the
+  measurements of the closed-loop run (ROSCO's cost depends on them: constant inputs take about a third of it);
 * wall and CPU time of the 600 s closed-loop run through ``simulate_stepping`` (compiled pieces warm), controller
   steps per second, and the share the library takes of it;
 * the same run at dt_ctrl = 0.05 s (5 plant steps per controller call) for comparison.
@@ -28,14 +29,32 @@ from windcontrol.sim import ActuatorLimits, simulate_stepping
 DURATION, DT, MEAN = 600.0, 0.01, 12.0
 
 
-def _bare_call_us(ctrl: DisconController, n: int = 20000) -> tuple[float, float]:
-    """(wall, CPU) per call of ``ctrl.step`` (the library and its swap-array wrapper) [µs]."""
+class _Recorder:
+    """Passes ``ctrl`` through and keeps the measurements it was given (for the replay of :func:`_bare_call_us`)."""
+
+    def __init__(self, ctrl: DisconController) -> None:
+        self.ctrl, self.ys = ctrl, []
+        self.dt, self.params = ctrl.dt, None
+        self.measurement_names, self.command_names = ctrl.measurement_names, ctrl.command_names
+
+    def init(self, params=None):
+        return self.ctrl.init(params)
+
+    def step(self, params, state, y, t):
+        self.ys.append(np.array(y))
+        return self.ctrl.step(params, state, y, t)
+
+    def finish(self, params, state) -> None:
+        self.ctrl.finish(params, state)
+
+
+def _bare_call_us(ctrl: DisconController, ys: list[np.ndarray]) -> tuple[float, float]:
+    """(wall, CPU) per call of ``ctrl.step`` (the library and its swap-array wrapper) replaying ``ys`` [µs]."""
     s = ctrl.init()
-    y = np.array([1.2, 1.2, 0.05, 4.0e6, 4.8e6, MEAN, 0.0])
-    s, _ = ctrl.step(None, s, y, 0.0)
     t0, c0 = time.perf_counter(), time.process_time()
-    for k in range(1, n + 1):
+    for k, y in enumerate(ys):
         s, _ = ctrl.step(None, s, y, k * ctrl.dt)
+    n = len(ys)
     us, cpu = (time.perf_counter() - t0) / n * 1e6, (time.process_time() - c0) / n * 1e6
     ctrl.finish(None, s)
     return us, cpu
@@ -56,11 +75,12 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f} (cores: {os.cpu_count()})")
     for dt_c in (DT, 0.05):
         c = DisconController(rosco_library(), rosco_discon_in("nrel5mw"), turbine=t, dt=dt_c)
-        us, us_cpu = _bare_call_us(c)
-        # warm-up of the compiled pieces on the full-length run's shapes
-        simulate_stepping(plant, c, wind, duration=DURATION, dt_plant=DT, x0=x0, u0=u0, actuators=lim,
+        rec = _Recorder(c)
+        # warm-up of the compiled pieces on the full-length run's shapes (recording the measurements)
+        simulate_stepping(plant, rec, wind, duration=DURATION, dt_plant=DT, x0=x0, u0=u0, actuators=lim,
                           decimation=10)
         wall, cpu = _run(plant, c, wind, x0, u0, lim)
+        us, us_cpu = _bare_call_us(c, rec.ys)
         n = DURATION / dt_c
         print(f"dt_ctrl {dt_c:g} s: bare DISCON step {us:.1f} us wall / {us_cpu:.1f} us CPU; 600 s closed loop "
               f"wall {wall:.2f} s, CPU {cpu:.2f} s: {n / wall:,.0f} controller steps per wall-s, {n / cpu:,.0f} per "

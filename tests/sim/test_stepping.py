@@ -96,3 +96,56 @@ def test_stepper_by_hand_and_errors(nrel_plant, nrel_ctrl):
     st2 = Stepper(nrel_plant, nrel_ctrl, 8.0, duration=0.1, dt_plant=0.01, x0=x0, u0=u0)
     with pytest.raises(ConfigError, match=r"command: expected 2 values, found shape \(3,\)"):
         st2.apply([1.0, 2.0, 3.0])
+
+
+def test_stepping_log_points_inside_a_controller_period(nrel_plant, nrel_ctrl, nrel_act, pi):
+    """Controller every 5 plant steps, log every plant step (5 log points per period: the host keeps the states
+    inside the period and evaluates the outputs at the end): equals the jitted driver, signal by signal."""
+    slow = JaxPI(pi.k, pi.w_rated, pi.p_mech, pi.kp, pi.ki, dt=0.05)
+    t = DT * np.arange(round(4.0 / DT) + 1)
+    w = 13.0 + 1.5 * np.sin(1.3 * t)
+    x0, u0 = nrel_ctrl.initial_plant_state(nrel_plant, 13.0)
+    kw = dict(duration=4.0, dt_plant=DT, x0=x0, u0=u0, actuators=nrel_act, decimation=1)
+    jit = simulate(nrel_plant, slow, w, **kw)
+    step = simulate_stepping(nrel_plant, NumpyPI(slow), w, **kw)
+    assert step.names == jit.names and step.time.shape == jit.time.shape == (400,)
+    for name in jit.names:   # same operations, outputs evaluated in another compiled call: round-off only
+        scale = max(np.max(np.abs(jit[name])), 1e-300)
+        assert np.max(np.abs(step[name] - jit[name])) <= 1e-9 * scale, name
+
+
+def _blow_f(x, u, d, p):
+    return jnp.stack([x[0] ** 2 + u[0], 0.0 * x[1]])
+
+
+def _blow_h(x, u, d, p):
+    return x
+
+
+def test_stepping_divergence_names_state_and_time_with_partial_log():
+    """dx/dt = x² from x0 = 1 blows up at t = 1 s: the stepping driver reports what the jitted driver reports."""
+    from windcontrol.errors import SimulationError
+    from windcontrol.models.plant import Plant
+    from windcontrol.sim import OpenLoop
+
+    pl = Plant("blowup", None, _blow_f, _blow_h, ("a", "b"), ("u",), ("wind",), ("a_out", "b_out"))
+    ol = OpenLoop(0.01, ("u",), (0.0,))
+
+    class Zero:
+        dt, params, measurement_names, command_names = 0.01, None, (), ("u",)
+
+        def init(self, params):
+            return None
+
+        def step(self, params, state, m, t):
+            return state, (0.0,)
+
+    kw = dict(duration=3.0, dt_plant=0.01, x0=[1.0, 0.0])
+    with pytest.raises(SimulationError) as ref:
+        simulate(pl, ol, 0.0, **kw)
+    with pytest.raises(SimulationError, match=r"state 'a' became non-finite at t = 1.0\d* s") as exc:
+        simulate_stepping(pl, Zero(), 0.0, **kw)
+    assert exc.value.time == ref.value.time and exc.value.state == ref.value.state == "a"
+    a, b = exc.value.partial, ref.value.partial
+    assert a.time.size == b.time.size > 90
+    np.testing.assert_allclose(a["a_out"], b["a_out"], rtol=1e-12)

@@ -7,8 +7,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from windcontrol.errors import ConfigError
-from windcontrol.sim import Sensor, Stepper, simulate, simulate_stepping
+from windcontrol.errors import ConfigError, SimulationError
+from windcontrol.models.plant import Plant
+from windcontrol.sim import OpenLoop, Sensor, Stepper, simulate, simulate_stepping
 
 T, DT = 20.0, 0.01
 
@@ -124,10 +125,6 @@ def _blow_h(x, u, d, p):
 
 def test_stepping_divergence_names_state_and_time_with_partial_log():
     """dx/dt = x² from x0 = 1 blows up at t = 1 s: the stepping driver reports what the jitted driver reports."""
-    from windcontrol.errors import SimulationError
-    from windcontrol.models.plant import Plant
-    from windcontrol.sim import OpenLoop
-
     pl = Plant("blowup", None, _blow_f, _blow_h, ("a", "b"), ("u",), ("wind",), ("a_out", "b_out"))
     ol = OpenLoop(0.01, ("u",), (0.0,))
 

@@ -6,6 +6,7 @@ Errors from the library (``WindControlError``) are printed as one line on stderr
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -70,6 +71,7 @@ def turbine_cmd(
     provenance comments); `windcontrol turbine PATH.fst --json` shows a deck directly.
     """
     from windcontrol import openfast_cli
+    from windcontrol.linear.summary import turbine_summary
     from windcontrol.models.turbine import load_turbine
 
     if name_or_path == "import":
@@ -83,7 +85,7 @@ def turbine_cmd(
     if openfast_cli.is_deck(name_or_path):
         s = openfast_cli.deck_summary(name_or_path, cp=cp, discon=discon, allow_floating=allow_floating)
     else:
-        s = load_turbine(name_or_path, variant=variant).summary()
+        s = turbine_summary(load_turbine(name_or_path, variant=variant))
     if as_json:
         _print_json(s)
         return
@@ -111,10 +113,11 @@ def demo_cmd(
     out: Annotated[Path, typer.Option(help="Output folder of the study report.")] = Path("demo-out"),
 ) -> None:
     """The main job: shipped turbines, then Novak's 1995 identify → design → compare study."""
+    from windcontrol.linear.summary import turbine_summary
     from windcontrol.models.turbine import list_turbines, load_turbine
 
     for name in list_turbines():
-        _print_turbine(load_turbine(name).summary())
+        _print_turbine(turbine_summary(load_turbine(name)))
     try:
         from windcontrol.studies import novak1995  # noqa: F401
     except ImportError:
@@ -233,7 +236,7 @@ def identify_cmd(
     """Identify a discrete model from a record; print the model, continuous poles/ωn/ζ and validation figures.
     ``--model greybox`` fits the physical two-mass parameters instead (estimates ± std, 95 % intervals,
     correlations, flags)."""
-    from windcontrol.ident.cli_support import identify_from_file
+    from windcontrol.identify_cli import identify_from_file
 
     _output_files(("--report", report))
     if model.strip().lower() == "greybox":
@@ -314,12 +317,12 @@ def _identify_greybox(data, input, output, dt, time, turbine, variant, free, noi
 
 _SUMMARY_ROWS = (  # (key, label, scale, unit)
     ("power_mean", "mean power", 1e-3, "kW"),
-    ("rotor_speed_mean", "mean rotor speed", 60.0 / (2.0 * 3.141592653589793), "rpm"),
-    ("rotor_speed_max", "max rotor speed", 60.0 / (2.0 * 3.141592653589793), "rpm"),
-    ("rotor_speed_std", "rotor speed std", 60.0 / (2.0 * 3.141592653589793), "rpm"),
+    ("rotor_speed_mean", "mean rotor speed", 60.0 / (2.0 * math.pi), "rpm"),
+    ("rotor_speed_max", "max rotor speed", 60.0 / (2.0 * math.pi), "rpm"),
+    ("rotor_speed_std", "rotor speed std", 60.0 / (2.0 * math.pi), "rpm"),
     ("tsr_mean", "mean tip-speed ratio", 1.0, "-"),
     ("gen_torque_std", "generator torque std (LSS)", 1e-3, "kN m"),
-    ("pitch_mean", "mean pitch", 180.0 / 3.141592653589793, "deg"),
+    ("pitch_mean", "mean pitch", 180.0 / math.pi, "deg"),
     ("wind_mean", "mean wind", 1.0, "m/s"),
     ("duration", "duration", 1.0, "s"),
 )
@@ -593,19 +596,23 @@ def campaign_run_cmd(
 def campaign_status_cmd(
     folder: Annotated[Path, typer.Argument(help="Campaign result folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    record_checksums: Annotated[bool, typer.Option(
+        "--record-checksums", help="First record the SHA-256 of result files that have none (stores written "
+                                   "before checksums existed) and read back whole with their cases.")] = False,
 ) -> None:
     """Cases and batches by status, sessions, failures, and an integrity check of the store: the catalogue against
     the campaign, every result file against its SHA-256 and cases. Exit status 1 when it lists problems."""
     from windcontrol.campaign import CampaignStore
 
     store = CampaignStore.open(folder)
+    recorded = [str(p) for p in store.record_missing_checksums()] if record_checksums else []
     st = store.status()
     counts = st["cases"]
     failed = [{"batch_id": b.batch_id, "error": b.error} for b in store.batches() if b.status == "failed"]
     problems = store.verify()
     obj = {"campaign": store.campaign.name, "cases": counts, "batches": st["batches"],
            "stale_running": st["stale_running"], "sessions": store.sessions(), "failed": failed,
-           "problems": problems}
+           "problems": problems, "checksums_recorded": recorded}
     if as_json:
         _print_json(obj)
     else:
@@ -630,6 +637,8 @@ def _print_status(store, folder: Path, obj: dict) -> None:
                       "(run the campaign again to resume)", **plain)
     for f in obj["failed"]:
         console.print(f"batch {f['batch_id']} failed: {f['error']}", **plain)
+    for path in obj["checksums_recorded"]:
+        console.print(f"checksum recorded: {path}", **plain)
     if not obj["problems"]:
         console.print("files: all read back, checksums and catalogue verified", **plain)
     for p in obj["problems"]:
@@ -710,6 +719,8 @@ def emulate_cmd(
                                                           "(default 0.4 period, at most 20 ms).")] = None,
     kp: Annotated[float, typer.Option(help="Compensation PI gain \\[-] (see tune-compensation).")] = 0.2,
     ki: Annotated[float, typer.Option(help="Compensation PI integral gain \\[1/s].")] = 20.0,
+    realtime: Annotated[bool, typer.Option(help="Run the loop process at real-time priority (SCHED_FIFO where "
+                                                "allowed, else a higher nice priority).")] = True,
 ) -> None:
     """Real-time turbine emulator with its operator page (loop and rig in their own processes).
 
@@ -724,7 +735,7 @@ def emulate_cmd(
     if not (wind >= 0.0 and wind < float("inf")):  # the upper bound (cut-out) once the turbine is read
         raise ConfigError(f"--wind: expected a wind speed ≥ 0 m/s, found {wind:g}")
     cfg = EmulatorConfig(period=1.0 / rate, wind=wind, inertia_emulation=inertia, compensation=compensation,
-                         io_timeout=io_timeout, kp=kp, ki=ki)
+                         io_timeout=io_timeout, kp=kp, ki=ki, realtime=realtime)
 
     def ready(info: dict) -> None:
         rig_info = f"  rig pid {info['rig_pid']} control {info['ports']['control']}" if info.get("rig_pid") else ""
@@ -886,8 +897,8 @@ def tune_cmd(
         table.add_column(col, justify="right")
     for r in s.to_records():
         kp, ki, _ = g.at(r["wind"]) if r["region"] == "3" else (float("nan"),) * 3
-        table.add_row(f"{r['wind']:g}", r["region"], f"{r['omega_r'] * 60 / (2 * 3.141592653589793):.2f}",
-                      f"{r['pitch'] * 180 / 3.141592653589793:.2f}", f"{r['torque_gen'] / 1e3:.1f}",
+        table.add_row(f"{r['wind']:g}", r["region"], f"{r['omega_r'] * 60 / (2 * math.pi):.2f}",
+                      f"{r['pitch'] * 180 / math.pi:.2f}", f"{r['torque_gen'] / 1e3:.1f}",
                       f"{r['power'] / 1e3:.0f}", f"{float(kp):.4g}", f"{float(ki):.4g}")
     console.print(table)
     if discon_out is not None:
@@ -959,7 +970,8 @@ def loads_cmd(
 
         ctrl = baseline_controller(t, dt=0.01)
     elif controller == "pid-opt":
-        from windcontrol.control.pitch import PIDGains, optimize_pid, wind_scheduled_pid
+        from windcontrol.control.pitch import PIDGains, wind_scheduled_pid
+        from windcontrol.tuning.pid import optimize_pid
 
         if gains is not None:
             try:
@@ -1001,7 +1013,7 @@ def loads_cmd(
     for _, r in res.per_wind.iterrows():
         table.add_row(f"{r['wind']:g}", f"{r['DEL_tower_base_m4'] / 1e3:.0f}", f"{r['DEL_blade_root_m10'] / 1e3:.0f}",
                       f"{r['DEL_shaft_m4'] / 1e3:.0f}", f"{r['tower_base_max'] / 1e3:.0f}",
-                      f"{r['omega_max'] * 60 / (2 * 3.141592653589793):.2f}", f"{r['power_mean'] / 1e3:.0f}")
+                      f"{r['omega_max'] * 60 / (2 * math.pi):.2f}", f"{r['power_mean'] / 1e3:.0f}")
     console.print(table)
     console.print(f"AEP (Weibull mean {v_mean:g} m/s, k = {k:g}): [bold]{res.aep / 3.6e9:.1f} MWh[/bold]; lifetime "
                   f"DEL tower m=4 {res.lifetime['DEL_tower_base_m4'] / 1e3:.0f} kN m, blade m=10 "

@@ -29,6 +29,7 @@ import numpy as np
 
 from windcontrol.errors import ConfigError, SimulationError
 from windcontrol.models.plant import Plant
+from windcontrol.models.sensors import Sensor
 from windcontrol.sim.core import (
     LoopInputs,
     LoopSpec,
@@ -41,7 +42,6 @@ from windcontrol.sim.core import (
 )
 from windcontrol.sim.engine import ActuatorLimits, BakedParams, prepare_run
 from windcontrol.sim.result import SimResult
-from windcontrol.sim.sensors import Sensor
 
 __all__ = ["Stepper", "simulate_stepping"]
 

@@ -13,7 +13,7 @@ _WHERE = {
     "CompensationPI": "compensation", "FilteredDerivative": "compensation", "StictionKick": "compensation",
     "TorqueLimiter": "compensation", "generator_torque_measured": "compensation", "pmsg_torque": "compensation",
     "Drive": "devices", "GwInstekGDS820C": "devices", "MentorDrive": "devices", "Meter": "devices",
-    "TektronixTPS2024": "devices", "TorqueCalibration": "devices", "parse_scpi_number": "devices", "CqCurve": "loop",
+    "TektronixTPS2024": "devices", "TorqueCalibration": "devices", "parse_scpi_number": "devices", "CqCurve": "curve",
     "Emulator": "loop", "EmulatorConfig": "loop", "LoopProcessSpec": "loop", "LoopStats": "loop",
     "build_emulator": "loop", "run_emulator_process": "loop", "start_emulator_process": "loop",
     "steady_state": "reference", "LOAD_BANK": "rig", "RigControl": "rig", "RigParams": "rig", "VirtualRig": "rig",

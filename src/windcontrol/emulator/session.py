@@ -22,6 +22,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 from windcontrol.errors import ConfigError, DeviceError
 
@@ -194,6 +195,7 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
     finally:
         http_sock.close()
         if loop_proc is not None:
+            _stop_loop(loop_proc, channel)
             stop_process(loop_proc)
         if channel is not None:
             channel.close()
@@ -202,6 +204,20 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
         for f in Path(tmp).glob("*"):
             f.unlink()
         os.rmdir(tmp)
+
+
+def _stop_loop(loop_proc: Any, channel: socket.socket | None, timeout: float = 5.0) -> None:
+    """The ordinary stop of the loop: its 'stop' command on the channel (torque 0, logs closed), then a wait of
+    at most ``timeout`` [s]; SIGTERM (:func:`stop_process`) only if that fails. A SIGTERM is what a dying parent
+    sends, so the loop judges one with a short wait (:func:`.supervision.parent_going`)."""
+    if channel is None or not loop_proc.is_alive():
+        return
+    try:
+        channel.send(json.dumps({"cmd": "stop"}).encode())
+    except OSError as exc:
+        log.debug("emulator loop: 'stop' not sent (%s); SIGTERM instead", exc)
+        return
+    loop_proc.join(timeout)
 
 
 #: largest websocket frame the dashboard's server accepts [bytes] (larger: closed with 1009 by the server)

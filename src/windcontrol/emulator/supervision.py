@@ -93,15 +93,32 @@ def realtime_priority(priority: int = REALTIME_PRIORITY) -> str:
         return "normal"
 
 
-def parent_going(parent_pid: int, since: float, wait: float = 0.05) -> bool:
-    """True if the parent is gone within ``wait`` [s] of a SIGTERM received at ``since`` (monotonic [s]).
+def parent_going(parent_pid: int, since: float, channel: socket.socket | None = None, wait: float = 1.0) -> bool:
+    """True if the parent is gone within ``wait`` [s] of a SIGTERM received at ``since`` (monotonic [s]): it is
+    no longer this process's parent, or ``channel`` (whose other end only the parent holds) has reached its end.
 
     The parent-death signal comes when the thread that started this process ends; while the rest of a killed
-    multi-threaded parent is still going down, getppid() still names it, so a SIGTERM with the parent seemingly
-    alive is judged only after this short wait.
+    multi-threaded parent is still going down, getppid() still names it and its descriptors are still open, so a
+    SIGTERM with the parent seemingly alive is judged only after this wait. The parent's ordinary stop is the
+    'stop' command, not SIGTERM, so the wait is only paid by a SIGTERM from someone else. Messages still
+    queued on ``channel`` are discarded (the process is stopping).
     """
-    while time.monotonic() < since + wait:
-        if not parent_alive(parent_pid):
+    while True:
+        if not parent_alive(parent_pid) or (channel is not None and _channel_ended(channel)):
             return True
+        if time.monotonic() >= since + wait:
+            return False
         time.sleep(0.002)
-    return not parent_alive(parent_pid)
+
+
+def _channel_ended(channel: socket.socket) -> bool:
+    """Drain ``channel`` (non-blocking); True at its end of file."""
+    while True:
+        try:
+            data = channel.recv(MAX_MESSAGE, socket.MSG_DONTWAIT)
+        except (BlockingIOError, InterruptedError):
+            return False
+        except OSError:  # reset or closed: the other end is gone
+            return True
+        if not data:
+            return True

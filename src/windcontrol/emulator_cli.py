@@ -26,6 +26,8 @@ def rig_cmd(
     = None,
     parent_pid: Annotated[int | None, typer.Option(hidden=True, help="Stop when this parent process dies.")]
     = None,
+    realtime: Annotated[bool, typer.Option(help="Answer at real-time priority, as hardware would (SCHED_FIFO "
+                                                "where allowed, else a higher nice priority).")] = True,
 ) -> None:
     """The virtual rig: DC motor + Mentor II drive + 300 W PMSG + load bank + two SCPI meters on ptys."""
     from windcontrol.emulator.rig import RigParams, serve_virtual_rig, with_load
@@ -41,6 +43,10 @@ def rig_cmd(
             console.print(f"{role}: {names[role]}")
         sys.stdout.flush()
 
+    if realtime:
+        from windcontrol.emulator.supervision import realtime_priority
+
+        realtime_priority()
     serve_virtual_rig(params, port_file, seed=seed, on_ready=ready, watch_fd=watch_fd, parent_pid=parent_pid)
 
 

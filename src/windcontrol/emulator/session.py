@@ -50,9 +50,11 @@ def read_port_file(path: str | Path) -> dict[str, str]:
     return ports
 
 
-def start_virtual_rig(port_file: Path, *, seed: int = 0, timeout: float = 60.0,
-                      load: float | None = None) -> tuple[subprocess.Popen, dict[str, str]]:
-    """Start ``windcontrol rig --virtual`` as a child process and wait for its port file.
+def start_virtual_rig(port_file: Path, *, seed: int = 0, timeout: float = 60.0, load: float | None = None,
+                      realtime: bool = True) -> tuple[subprocess.Popen, dict[str, str]]:
+    """Start ``windcontrol rig --virtual`` as a child process and wait for its port file (``realtime``: it
+    answers at real-time priority, as the hardware it stands for would, see
+    :func:`.supervision.realtime_priority`).
 
     Returns the process and the port names; a rig that exits or stays silent for ``timeout`` [s] is a
     DeviceError (and is killed). The rig watches this process (a pipe only this process writes to, and the
@@ -63,6 +65,8 @@ def start_virtual_rig(port_file: Path, *, seed: int = 0, timeout: float = 60.0,
            "--seed", str(seed), "--watch-fd", str(watch_r), "--parent-pid", str(os.getpid())]
     if load is not None:
         cmd += ["--load", repr(load)]
+    if not realtime:
+        cmd.append("--no-realtime")
     try:
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, pass_fds=(watch_r,))
     finally:
@@ -156,7 +160,7 @@ def run_emulate(turbine: str, rig: str, http: str, *, config: object, log_path: 
     tmp = tempfile.mkdtemp(prefix="windcontrol-rig-")  # 0700: the port file and the loop's error note
     try:
         if rig == "virtual":
-            rig_proc, ports = start_virtual_rig(Path(tmp) / "ports.json", seed=seed)
+            rig_proc, ports = start_virtual_rig(Path(tmp) / "ports.json", seed=seed, realtime=config.realtime)
         else:
             ports = read_port_file(rig)
         error_path = Path(tmp) / "loop-error.txt"

@@ -20,6 +20,7 @@ import logging
 import os
 import signal
 import socket
+import sys
 import time
 
 __all__ = ["set_parent_death_signal", "parent_alive", "parent_going", "channel_pair", "realtime_priority",
@@ -68,6 +69,9 @@ def channel_pair() -> tuple[socket.socket, socket.socket]:
 
 #: SCHED_FIFO priority of the loop process (1–99; above every normal process, below the kernel's own threads)
 REALTIME_PRIORITY = 20
+#: the interpreter's thread switch interval in a real-time process [s] (Python's default is 5 ms: a helper thread
+#: such as the Parquet log writer, converting a second of samples, could hold the GIL that long inside a tick)
+SWITCH_INTERVAL = 2e-4
 
 
 def realtime_priority(priority: int = REALTIME_PRIORITY) -> str:
@@ -77,8 +81,11 @@ def realtime_priority(priority: int = REALTIME_PRIORITY) -> str:
     The loop sleeps most of each period (a 100 Hz tick takes well under 1 ms), so a real-time class costs the
     other processes little; what it buys is a tick that is not delayed by the page's web server, the browser or
     a load test sharing the cores. The kernel's real-time throttling (``sched_rt_runtime_us``, 95 % by default)
-    still bounds a runaway loop. Where neither is permitted the loop runs at normal priority (logged).
+    still bounds a runaway loop. Where neither is permitted the loop runs at normal priority (logged). In every
+    case the interpreter's switch interval becomes :data:`SWITCH_INTERVAL`, so no other thread of the process
+    holds the GIL for more than that while the loop's thread waits for it.
     """
+    sys.setswitchinterval(SWITCH_INTERVAL)
     if hasattr(os, "sched_setscheduler"):
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))

@@ -125,6 +125,14 @@ def _content_problems(path: Path, case_ids: list[int]) -> list[str]:
     return []
 
 
+def _cases_by_batch(rows: list[tuple]) -> dict[Any, list[int]]:
+    """Case ids per batch id, from ``case_rows`` rows (case_id, batch_id, ...)."""
+    out: dict[Any, list[int]] = {}
+    for case_id, batch_id, *_ in rows:
+        out.setdefault(batch_id, []).append(case_id)
+    return out
+
+
 def store_problems(store: CampaignStore) -> list[str]:
     """Every problem of the store (empty: sound). See the module docstring.
 
@@ -139,10 +147,9 @@ def store_problems(store: CampaignStore) -> list[str]:
     batches = store.batches()
     rows = store.case_rows(_CASE_COLUMNS)
     out += _case_problems(store, rows, {b.batch_id: b.n_cases for b in batches})
-    cases_of: dict[Any, list[int]] = {}
+    cases_of = _cases_by_batch(rows)
     status_of: dict[Any, set[str]] = {}
-    for case_id, batch_id, status, *_ in rows:
-        cases_of.setdefault(batch_id, []).append(case_id)
+    for _, batch_id, status, *_ in rows:
         status_of.setdefault(batch_id, set()).add(status)
     for b in batches:
         if b.status not in STATUSES:
@@ -164,10 +171,7 @@ def missing_checksums(store: CampaignStore) -> list[tuple[int, str, Path, str]]:
     Parts with any other problem are left out (:func:`store_problems` reports them); recording a checksum only
     trusts a part's present content, it does not vouch for it.
     """
-    rows = store.case_rows(_CASE_COLUMNS)
-    cases_of: dict[Any, list[int]] = {}
-    for case_id, batch_id, *_ in rows:
-        cases_of.setdefault(batch_id, []).append(case_id)
+    cases_of = _cases_by_batch(store.case_rows(_CASE_COLUMNS))
     out = []
     for b in store.batches("done"):
         ids = sorted(cases_of.get(b.batch_id, []))

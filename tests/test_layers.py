@@ -24,7 +24,7 @@ _ALLOWED = ("plotting", "report.py")
 #: DESIGN.md's layers, bottom to top (the first component of a module's name below ``windcontrol``; the CLI layer
 #: holds cli.py and the modules beside it that serve only the command line).
 _LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors",),
+    ("errors", "_lazy"),
     ("models",),
     ("io",),
     ("data",),
@@ -216,3 +216,40 @@ def test_the_scan_sees_imports(tmp_path):
                  "    import matplotlib\n")
     assert _matplotlib_imports(f) == [2, 4, 5]
     assert len(list(_ROOT.rglob("*.py"))) > 50  # it walks the installed package
+
+
+_DRIVERS = ("simulate", "simulate_batch", "simulate_stepping")
+#: Where the simulator's drivers may be called by name: the simulator itself and the Scenario (issue 25 item 3: the
+#: CLI, the campaigns, the studies and the tuning procedures build their runs as a Scenario, one way).
+_DRIVER_USERS = ("windcontrol.sim", "windcontrol.tuning.scenario")
+
+
+def _driver_uses(path: Path) -> list[int]:
+    """Lines importing a driver from ``windcontrol.sim`` (or its modules), or naming ``sim.simulate*`` (an
+    identified model's own ``simulate`` method is not the simulator's)."""
+    lines = []
+    for node in ast.walk(_tree(path)):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("windcontrol.sim"):
+            lines += [node.lineno for a in node.names if a.name in _DRIVERS]
+        elif isinstance(node, ast.Attribute) and node.attr in _DRIVERS and isinstance(node.value, ast.Name) \
+                and node.value.id == "sim":
+            lines.append(node.lineno)
+    return lines
+
+
+def test_runs_are_built_as_scenarios():
+    offenders = []
+    for path in sorted(_ROOT.rglob("*.py")):
+        mod = _module_name(path, _ROOT, "windcontrol")
+        if any(_covers(u, mod) for u in _DRIVER_USERS):
+            continue
+        offenders += [f"{path.relative_to(_ROOT)}:{n}" for n in _driver_uses(path)]
+    assert offenders == [], "direct simulator calls (build a windcontrol.tuning.scenario.Scenario): " + str(offenders)
+
+
+def test_the_driver_scan_sees_calls(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("from windcontrol.sim import ActuatorLimits, simulate\nfrom windcontrol import sim\n"
+                 "def g():\n    from windcontrol.sim.batch import simulate_batch\n    return sim.simulate_stepping\n"
+                 "def h(model):\n    return model.simulate(1)\n")
+    assert _driver_uses(f) == [1, 4, 5]

@@ -386,19 +386,15 @@ def simulate_cmd(  # noqa: PLR0913 -- typer: one parameter per command-line opti
     seed_list = [seed + i for i in range(seeds)]
     # the wind before the controller design, so that a bad wind file fails at once
     wind_in = WindSpec(wind, mean, turbulence_class, turbine_class, t_event, delta).wind(t, duration, dt, seed_list)
-    ctrl = _simulate_controller(t, controller, discon_in, dt_ctrl, seeds, omega_n=omega_n, zeta=zeta,
-                                supervisor=supervisor)
+    ctrl = _simulate_controller(t, controller, discon_in, dt_ctrl, seeds, omega_n=omega_n, zeta=zeta)
     sensor = pulse_tachometer(tach_pulses, dt_ctrl, noise_std=speed_noise) if tach_pulses else Sensor(speed_noise)
     meta = {"wind": wind, "wind_mean_setting": mean, "turbulence_class": turbulence_class,
             "turbine_class": turbine_class, "wind_seeds": seed_list, "turbine_file": str(t.source)}
+    baseline = controller == "baseline"  # a DISCON library runs its own supervision
     scenario = Scenario(t, ctrl, wind_in, duration, dt, sensors={"omega_g": sensor}, decimation=decimation,
-                        seeds=tuple(seed_list), metadata=meta)
-    res = _run_simulation(scenario, stepping=controller != "baseline")
-    supervisor = supervisor and controller == "baseline"  # a DISCON library runs its own supervision
-    if supervisor:
-        from windcontrol.control.supervisor import annotate_supervisor
-
-        res = annotate_supervisor(ctrl, res, approximate=True)
+                        seeds=tuple(seed_list), metadata=meta,
+                        supervisor="turbine" if supervisor and baseline else None)
+    res = _run_simulation(scenario, stepping=not baseline)
     if out is not None:
         res.to_parquet(out)
     if plot is not None:
@@ -418,22 +414,17 @@ def simulate_cmd(  # noqa: PLR0913 -- typer: one parameter per command-line opti
 
 
 def _simulate_controller(t: object, controller: str, discon_in: Path | None, dt_ctrl: float, seeds: int, *,
-                         omega_n: float, zeta: float, supervisor: bool) -> object:
-    """The controller of ``windcontrol simulate``: the baseline (under its supervisor if asked), or a DISCON
-    library (one seed per command)."""
+                         omega_n: float, zeta: float) -> object:
+    """The controller of ``windcontrol simulate``: the baseline (the scenario puts it under its supervisor if
+    asked), or a DISCON library (one seed per command)."""
     from windcontrol.errors import ConfigError
 
     if controller == "baseline":  # the registry's baseline, with --omega-n and --zeta
         from windcontrol.control.baseline import BaselineSettings
         from windcontrol.tuning.registry import build_controller
 
-        ctrl = build_controller("baseline", t, dt_ctrl, BaselineSettings(omega_n=omega_n, zeta=zeta),
+        return build_controller("baseline", t, dt_ctrl, BaselineSettings(omega_n=omega_n, zeta=zeta),
                                 where="--controller")
-        if supervisor:
-            from windcontrol.control.supervisor import SupervisorSettings, supervised
-
-            ctrl = supervised(ctrl, SupervisorSettings.for_turbine(t))
-        return ctrl
     from windcontrol.control.discon import discon_from_spec
 
     ctrl = discon_from_spec(controller, discon_in, t, dt_ctrl)

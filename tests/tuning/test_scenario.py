@@ -79,6 +79,8 @@ def _same(a, b):
     ({"sensors": [Sensor(0.1)]}, r"sensors: expected a mapping of measurement name to Sensor"),
     ({"actuators": "rated"}, r"actuators: expected an ActuatorLimits, None \(no limits\) or 'turbine'.*found 'rated'"),
     ({"log": "omega_r"}, r"log: expected a sequence of signal names, found 'omega_r'"),
+    ({"supervisor": "on"}, r"supervisor: expected a SupervisorSettings, None \(no supervisor\) or 'turbine'.*"
+                           r"found 'on'"),
 ])
 def test_bad_fields_are_refused_naming_the_field(nwp400, ctrl, change, message):
     kw = {"turbine": nwp400, "controller": ctrl, "wind": 8.0, "duration": 10.0, "plant_model": "two_mass", **change}
@@ -146,3 +148,30 @@ def test_a_batch_is_the_direct_simulate_batch_call(nwp400, ctrl, x0):
                             common_random_numbers=True)
     _same(sc.run(), direct)
     assert direct["omega_r"].shape[0] == 4
+
+
+def test_a_supervised_run_is_the_supervised_controller_and_its_replay(nwp400):
+    """``supervisor="turbine"``: the controller under the turbine's supervisor settings, the result annotated by
+    ``annotate_supervisor`` — the same as wrapping and annotating by hand (what ``windcontrol simulate`` did in
+    cli.py before), bit for bit. A step to 30 m/s (above nwp400's 25 m/s cut-out) so that the supervisor acts."""
+    from windcontrol.control.baseline import baseline_controller
+    from windcontrol.control.supervisor import SupervisedController, SupervisorSettings, annotate_supervisor, supervised
+
+    dt, T = 0.01, 30.0
+    t = dt * np.arange(round(T / dt) + 1)
+    wind = np.where(t < 5.0, 20.0, 30.0)
+    base = baseline_controller(nwp400, dt=dt)
+    sc = Scenario(nwp400, base, wind, T, dt, decimation=10, supervisor="turbine")
+    settings = SupervisorSettings.for_turbine(nwp400)
+    assert sc.supervisor == settings and isinstance(sc.controller, SupervisedController)
+    by_hand = supervised(base, settings)
+    direct = annotate_supervisor(by_hand, simulate(nwp400.plant("full"), by_hand, wind, duration=T, dt_plant=dt,
+                                                   actuators=ActuatorLimits.for_turbine(nwp400), decimation=10),
+                                 approximate=True)
+    res = sc.run()
+    _same(res, direct)
+    assert [x["cause"] for x in res.metadata["supervisor"]["transitions"]], "the supervisor never acted"
+    again = dataclasses.replace(sc, duration=20.0)  # replace() does not wrap twice
+    assert again.controller is sc.controller
+    with pytest.raises(ConfigError, match=r"supervisor: expected None or the settings of the controller's own"):
+        dataclasses.replace(sc, supervisor=SupervisorSettings.for_turbine(nwp400, overspeed_factor=1.1))

@@ -10,9 +10,7 @@ import cannot rebind a function (the four submodules listed in ``_SUBMODULES`` a
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
-from typing import Any
+from windcontrol._lazy import lazy_names
 
 _SUBMODULES = ("lpv", "damper", "ipc", "mpc")
 
@@ -33,18 +31,4 @@ _WHERE = {
 __all__ = [*_SUBMODULES, *_WHERE]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _SUBMODULES:
-        value = importlib.import_module(f"windcontrol.control.{name}")
-    elif name in _WHERE:
-        value = getattr(importlib.import_module(f"windcontrol.control.{_WHERE[name]}"), name)
-    elif importlib.util.find_spec(f"windcontrol.control.{name}") is not None:  # any other submodule, e.g. ``lq``
-        value = importlib.import_module(f"windcontrol.control.{name}")
-    else:
-        raise AttributeError(f"module 'windcontrol.control' has no attribute {name!r}")
-    globals()[name] = value  # later look-ups skip this function
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _WHERE)

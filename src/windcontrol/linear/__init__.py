@@ -7,9 +7,7 @@ scipy.optimize and scipy.signal (about a second of a CLI start-up, BENCHMARKS.md
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
-from typing import Any
+from windcontrol._lazy import lazy_names
 
 # Eager: the submodule ``linearize`` shares its name with its function; importing the submodule later (anyone's
 # ``import windcontrol.linear.linearize``) would otherwise rebind the package attribute to the module. Both modules
@@ -34,16 +32,4 @@ _WHERE = {
 __all__ += list(_WHERE)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        value = getattr(importlib.import_module(f"windcontrol.linear.{_WHERE[name]}"), name)
-    elif importlib.util.find_spec(f"windcontrol.linear.{name}") is not None:  # a submodule, e.g. ``frequency``
-        value = importlib.import_module(f"windcontrol.linear.{name}")
-    else:
-        raise AttributeError(f"module 'windcontrol.linear' has no attribute {name!r}")
-    globals()[name] = value  # later look-ups skip this function
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _WHERE)

@@ -40,9 +40,9 @@ import numpy as np
 
 from windcontrol.errors import ConfigError, require_positive
 from windcontrol.models.hydraulic import CraneSpec, load_crane, reference_pressures
-from windcontrol.sim import simulate_batch
 from windcontrol.studies import crane_control as cc
 from windcontrol.studies.crane_findings import L90, LPV_REF, findings
+from windcontrol.tuning.scenario import Scenario
 
 __all__ = ["CraneSettings", "CraneResult", "STAGES", "run", "lever_sequence", "check_reference", "step_metrics",
            "release_oscillation", "accel_limit_t90", "x5_blend", "findings", "Designs", "design_all"]
@@ -304,9 +304,9 @@ def _run(spec: CraneSpec, s: CraneSettings, params: list[cc.CraneParams], masses
                                                                np.arange(m.size) * s.dt_ctrl, m)])
              for m in masses]
     M = round(s.dt_ctrl / s.dt_plant)
-    return simulate_batch(spec.plant(), cc.CraneController(s.dt_ctrl), winds, duration=duration,
-                          dt_plant=s.dt_plant, controller_params=params, x0=_x0(spec, s), sensors=spec.sensors(),
-                          log=list(log_names), decimation=M, seeds=[seed] * len(params))
+    return Scenario(None, cc.CraneController(s.dt_ctrl), winds, duration, s.dt_plant, plant=spec.plant(),
+                    actuators=None, controller_params=params, x0=_x0(spec, s), sensors=spec.sensors(),
+                    log=tuple(log_names), decimation=M, seeds=(seed,) * len(params)).run()
 
 
 # ------------------------------------------------------------------------------------------------------

@@ -240,7 +240,7 @@ _YAW_DT = 0.1
 def _yaw_runs(s: FullRangeSettings, turbine: Any, wind_hub: np.ndarray, t_plant: np.ndarray) -> dict[str, Any]:
     """The yaw logic on its nacelle plant with the long and the short averaging window (same direction record)."""
     from windcontrol.control.yaw import YawController, YawSettings, yaw_plant, yaw_trace
-    from windcontrol.sim import simulate
+    from windcontrol.tuning.scenario import Scenario
 
     n = round(s.duration / _YAW_DT)
     t = _YAW_DT * np.arange(n + 1)
@@ -251,8 +251,9 @@ def _yaw_runs(s: FullRangeSettings, turbine: Any, wind_hub: np.ndarray, t_plant:
     for key, window, rec in (("long", s.yaw_window, direction), ("duty_long", s.yaw_window, noise),
                              ("duty_short", s.short_window, noise)):
         ctrl = YawController(_YAW_DT, YawSettings.for_turbine(turbine, window=window))
-        res = simulate(yaw_plant(), ctrl, np.stack([rec, v], axis=1), duration=s.duration, dt_plant=_YAW_DT,
-                       x0=[0.0], log=["yaw", "yaw_error", "yaw_rate_cmd", "yaw_error_meas", "wind_meas"])
+        res = Scenario(turbine, ctrl, np.stack([rec, v], axis=1), s.duration, _YAW_DT, plant=yaw_plant(),
+                       actuators=None, x0=[0.0],
+                       log=("yaw", "yaw_error", "yaw_rate_cmd", "yaw_error_meas", "wind_meas")).run()
         moving, events = yaw_trace(ctrl, res["yaw_error_meas"], res["wind_meas"])
         out.setdefault("wind", np.asarray(res["wind_meas"]))
         out[key] = {"yaw": res["yaw"], "yaw_error": res["yaw_error"], "rate": res["yaw_rate_cmd"],
@@ -265,7 +266,7 @@ def _supervised_runs(s: FullRangeSettings, turbine: Any, yaw: dict[str, Any], wi
     """All seeds × (fault flag wired, not wired) in one batch; returns (controller, result, seeds)."""
     from windcontrol.control.baseline import baseline_controller
     from windcontrol.control.supervisor import IDLE, SupervisorSettings, supervised
-    from windcontrol.sim import ActuatorLimits, simulate_batch
+    from windcontrol.tuning.scenario import Scenario
 
     plant = grid_loss_plant(turbine.plant("full"))
     ctrl = supervised(baseline_controller(turbine, dt=s.dt_ctrl),
@@ -280,10 +281,9 @@ def _supervised_runs(s: FullRangeSettings, turbine: Any, yaw: dict[str, Any], wi
             seeds.append(s.seed + k)
     M = round(s.dt_ctrl / s.dt_plant)
     x0, u0 = ctrl.initial_plant_state(plant, float(recs[0][0, 0]))
-    res = simulate_batch(plant, ctrl, recs, duration=s.duration, dt_plant=s.dt_plant, seeds=seeds, x0=x0, u0=u0,
-                         actuators=ActuatorLimits.for_turbine(turbine), decimation=M,
-                         log=["omega_r", "power", "pitch", "torque_gen", "tower_v", "wind", "grid_loss",
-                              "omega_g_meas"], chunk_size=len(recs))
+    res = Scenario(turbine, ctrl, recs, s.duration, s.dt_plant, plant=plant, seeds=tuple(seeds), x0=x0, u0=u0,
+                   decimation=M, log=("omega_r", "power", "pitch", "torque_gen", "tower_v", "wind", "grid_loss",
+                                      "omega_g_meas")).run(chunk_size=len(recs))
     return ctrl, res, seeds
 
 

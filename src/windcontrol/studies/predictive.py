@@ -25,7 +25,8 @@ from windcontrol.errors import ConfigError
 from windcontrol.models import aero
 from windcontrol.models import wind as windmod
 from windcontrol.models.turbine import Turbine
-from windcontrol.sim import ActuatorLimits, simulate, simulate_batch
+from windcontrol.sim import ActuatorLimits
+from windcontrol.tuning.scenario import Scenario
 
 __all__ = ["degraded_turbine", "nmpc_vs_lqr_eog", "rapc_comparison", "regulation_error", "tune_pid",
            "optimised_pid", "double_eog", "double_eog_comparison"]
@@ -81,10 +82,9 @@ def nmpc_vs_lqr_eog(turbine: Turbine, *, v_hub: float = 15.0, duration: float = 
     S = settings or mpc.NMPCSettings()
     ctrl = mpc.nmpc(turbine, S, bounds=bounds)
     w = windmod.eog(v_hub, "B", "I", 2 * turbine.radius, turbine.hub_height, t_gust, duration, dt_plant)
-    plant = turbine.plant("full")
-    r_n = simulate(plant, ctrl, w, duration=duration, dt_plant=dt_plant, log=_LOG + ["pitch_rate", "tower_x"])
-    r_l = simulate(plant, ctrl.reference, w, duration=duration, dt_plant=dt_plant,
-                   log=_LOG + ["pitch_rate", "tower_x"])
+    log = _LOG + ["pitch_rate", "tower_x"]
+    r_n = Scenario(turbine, ctrl, w, duration, dt_plant, actuators=None, log=log).run()
+    r_l = Scenario(turbine, ctrl.reference, w, duration, dt_plant, actuators=None, log=log).run()
     return {"nmpc": r_n, "lqr": r_l, "cost_nmpc": mpc.tracking_cost(r_n, ctrl),
             "cost_lqr": mpc.tracking_cost(r_l, ctrl.reference), "controller": ctrl}
 
@@ -119,9 +119,10 @@ def rapc_comparison(turbine: Turbine, *, off_design: Turbine | None = None, v_me
     lim = ActuatorLimits.for_turbine(turbine)
     x0, u0 = ctrl.reference.initial_plant_state(plant, v_mean)
     out: dict[str, Any] = {"controller": ctrl}
-    out["rapc"] = _run_rapc(plant, ctrl, w, duration, dt_plant, x0, u0, lim)
-    out["lqr"] = simulate(plant, ctrl.reference, w, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0,
-                          actuators=lim, log=_LOG)
+    out["rapc"] = _run_rapc(Scenario(plant_t, ctrl, w, duration, dt_plant, plant=plant, x0=x0, u0=u0,
+                                     actuators=lim))
+    out["lqr"] = Scenario(plant_t, ctrl.reference, w, duration, dt_plant, plant=plant, x0=x0, u0=u0,
+                          actuators=lim, log=_LOG).run()
     w_r = turbine.operation.rated_rotor_speed
     t_half = 0.5 * duration
     if with_pid:
@@ -132,8 +133,8 @@ def rapc_comparison(turbine: Turbine, *, off_design: Turbine | None = None, v_me
                                            dt_plant=dt_plant)
             pid = baseline_controller(turbine, dt=0.01, settings=pid_settings)
             out["pid_settings"] = pid_settings
-        out["pid"] = simulate(plant, pid, w, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, actuators=lim,
-                              log=_LOG)
+        out["pid"] = Scenario(plant_t, pid, w, duration, dt_plant, plant=plant, x0=x0, u0=u0, actuators=lim,
+                              log=_LOG).run()
         out["err_pid"] = regulation_error(out["pid"], w_r, t_from=t_half)
     out["err_rapc"] = regulation_error(out["rapc"], w_r, t_from=t_half)
     out["err_lqr"] = regulation_error(out["lqr"], w_r, t_from=t_half)
@@ -177,9 +178,9 @@ def tune_pid(turbine: Turbine, *, v_mean: float = 16.0, duration: float = 40.0, 
         raise ConfigError("seeds: expected at least one tuning seed, found none")
     winds = [windmod.kaimal(v_mean, duration, 0.05, k, hub_height=turbine.hub_height) for k in seeds]
     x0, u0 = ctrls[0].initial_plant_state(plant, v_mean)
-    r = simulate_batch(plant, ctrls[0], winds, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0,
-                       controller_params=[c.params for c in ctrls], actuators=ActuatorLimits.for_turbine(turbine),
-                       log=["omega_r", "tower_v"], common_random_numbers=True)
+    r = Scenario(turbine, ctrls[0], winds, duration, dt_plant, plant=plant, x0=x0, u0=u0,
+                 controller_params=[c.params for c in ctrls], log=("omega_r", "tower_v"),
+                 common_random_numbers=True).run()
     w_r = turbine.operation.rated_rotor_speed
     n_s = len(seeds)
     errs = {g: float(np.mean([regulation_error(r.scenario(i * n_s + j), w_r, t_from=0.5 * duration)
@@ -188,13 +189,14 @@ def tune_pid(turbine: Turbine, *, v_mean: float = 16.0, duration: float = 40.0, 
     return BaselineSettings(omega_n=best[0], zeta=best[1]), errs
 
 
-def _run_rapc(plant: Any, ctrl: mpc.RAPCController, w: Any, duration: float, dt_plant: float, x0: np.ndarray,
-              u0: np.ndarray, lim: ActuatorLimits) -> Any:
-    """Simulate the RAPC and recover its per-sample prediction errors by replaying its measurements."""
+def _run_rapc(scenario: Scenario) -> Any:
+    """Run a scenario of the RAPC (its log and decimation are set here) and recover the controller's per-sample
+    prediction errors by replaying its measurements."""
     import jax
 
-    r = simulate(plant, ctrl, w, duration=duration, dt_plant=dt_plant, x0=x0, u0=u0, actuators=lim,
-                 log=_LOG + [f"{m}_meas" for m in mpc.MEASUREMENTS][:1], decimation=round(ctrl.dt / dt_plant))
+    ctrl = scenario.controller
+    r = replace(scenario, log=_LOG + [f"{m}_meas" for m in mpc.MEASUREMENTS][:1],
+                decimation=round(ctrl.dt / scenario.dt_plant)).run()
     meas = np.stack([np.asarray(r[f"{m}_meas"]) for m in mpc.MEASUREMENTS], axis=1)
 
     def body(state, m):
@@ -281,7 +283,7 @@ def double_eog_comparison(turbine: Turbine, pid: Any, *, v_hub: float = 15.0, du
     out: dict[str, Any] = {}
     for name, c, act in (("pid", pid, lim), ("lqr", ctrl.reference, None), ("nmpc", ctrl, None),
                          ("rapc", rap, lim)):
-        out[name] = simulate(plant, c, w, duration=duration, dt_plant=dt_plant, actuators=act, log=log)
+        out[name] = Scenario(turbine, c, w, duration, dt_plant, plant=plant, actuators=act, log=log).run()
     w_r = turbine.operation.rated_rotor_speed
     out["cost"] = {k: mpc.tracking_cost(out[k], ctrl) for k in ("pid", "lqr", "nmpc", "rapc")}
     out["regulation"] = {k: regulation_error(out[k], w_r) for k in ("pid", "lqr", "nmpc", "rapc")}

@@ -162,7 +162,8 @@ def _turbine_runs(name: str, s: RoscoSettings, out: Path, progress: Callable[[st
     from windcontrol.io.discon_out import write_discon_in
     from windcontrol.models.turbine import load_turbine
     from windcontrol.models.wind import kaimal_batch, rotor_effective
-    from windcontrol.sim import ActuatorLimits, simulate_stepping
+    from windcontrol.sim import ActuatorLimits
+    from windcontrol.tuning.scenario import Scenario
 
     t = load_turbine(name)
     plant = t.plant("full")
@@ -181,11 +182,12 @@ def _turbine_runs(name: str, s: RoscoSettings, out: Path, progress: Callable[[st
         recs += [ser[i] for i in range(len(seeds))]
         keys += [(float(v), sd) for sd in seeds]
     rows, traces = [], {}
-    kw = dict(duration=total, dt_plant=s.dt_plant, actuators=lim, log=list(_LOG), decimation=s.decimation)
+    kw = dict(duration=total, dt_plant=s.dt_plant, plant=plant, actuators=lim, log=tuple(_LOG),
+              decimation=s.decimation)  # the Scenario fields every run shares
     for label, c in ctrls.items():
         for rec, (v, sd) in zip(recs, keys, strict=True):
             x0, u0 = steady_start(t, plant, float(rec[0]))
-            r = simulate_stepping(plant, c, rec, x0=x0, u0=u0, seed=sd, **kw)
+            r = Scenario(t, c, rec, x0=x0, u0=u0, seeds=(sd,), **kw).run(stepping=True)
             keep = r.time >= s.lead_in - 1e-9
             rows.append({"turbine": name, "controller": label, "wind": v, "seed": sd,
                          **_metrics(t, r, None, keep, s.duration)})
@@ -198,13 +200,13 @@ def _turbine_runs(name: str, s: RoscoSettings, out: Path, progress: Callable[[st
     if name in s.pid_turbines:
         batch[CONTROLLERS[3]], design = _pid_design(t, s)
     for label, c in batch.items():
-        rows += _batch_rows(t, plant, c, label, recs, keys, s, kw, traces)
+        rows += _batch_rows(t, c, label, recs, keys, s, kw, traces)
         if progress:
             progress(f"{name}: {label}")
     return rows, traces, export, design
 
 
-def _batch_rows(t: Any, plant: Any, ctrl: Any, label: str, recs: list[np.ndarray], keys: list[tuple[float, int]],
+def _batch_rows(t: Any, ctrl: Any, label: str, recs: list[np.ndarray], keys: list[tuple[float, int]],
                 s: RoscoSettings, kw: dict[str, Any], traces: dict[str, Any]) -> list[dict[str, Any]]:
     """The rows of a JAX controller (one ``simulate_batch`` over every record, each from the controller's operating
     point at its own record's first sample); its trace at the highest wind, first seed, goes into ``traces``.
@@ -213,9 +215,9 @@ def _batch_rows(t: Any, plant: Any, ctrl: Any, label: str, recs: list[np.ndarray
     (the lowest wind's), which put the baseline's 20 m/s run of ``--quick`` through a start from 8 m/s equilibrium
     (fine pitch, 0.83x rated speed) whose tower oscillation outlived the lead-in: tower DEL 4.6e7 N m in the batch
     against 1.7e7 N m for the same record alone."""
-    from windcontrol.sim import simulate_batch
+    from windcontrol.tuning.scenario import Scenario
 
-    r = simulate_batch(plant, ctrl, recs, seeds=[k[1] for k in keys], chunk_size=None, x0="operating_point", **kw)
+    r = Scenario(t, ctrl, recs, seeds=tuple(k[1] for k in keys), x0="operating_point", **kw).run()
     keep = r.time >= s.lead_in - 1e-9
     rows = [{"turbine": t.name, "controller": label, "wind": v, "seed": sd, **_metrics(t, r, b, keep, s.duration)}
             for b, (v, sd) in enumerate(keys)]

@@ -19,8 +19,7 @@ validation and the command line, which must not pay for JAX's simulator and opti
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from windcontrol._lazy import lazy_names
 
 #: name -> the module of this package that defines it
 _EXPORTS: dict[str, str] = {
@@ -36,7 +35,4 @@ _EXPORTS: dict[str, str] = {
 __all__ = list(_EXPORTS)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(f"windcontrol.tuning.{_EXPORTS[name]}"), name)
-    raise AttributeError(f"module 'windcontrol.tuning' has no attribute {name!r}")
+__getattr__, __dir__ = lazy_names(__name__, _EXPORTS)

@@ -49,7 +49,7 @@ from windcontrol.models.rotor import (
     wind_harmonics,
 )
 from windcontrol.models.wind import kaimal_batch
-from windcontrol.sim import simulate, simulate_batch
+from windcontrol.tuning.scenario import Scenario
 
 __all__ = ["blade_load_metrics", "linear_lq_cost", "forced_lq_cost", "orbit_metrics", "stage_cost", "turbulent_loads",
            "compare_cyclic"]
@@ -266,8 +266,8 @@ def turbulent_loads(designs: dict[str, IPCDesign], plant: Plant, turbine: Any, *
     x0, u0 = ctrls[0].initial_plant_state(plant, mean)
     log = [*STATE_NAMES[1:], *INPUT_NAMES, "root_moment_1", "root_moment_2", "root_moment_3"]
     Q, R = lq_weights(plant, weights)
-    res = simulate_batch(plant, ctrls[0], wind, duration=duration, dt_plant=dt, controller_params=[c.params for c in
-                         ctrls], common_random_numbers=True, x0=x0, u0=u0, log=log)
+    res = Scenario(turbine, ctrls[0], wind, duration, dt, plant=plant, actuators=None, x0=x0, u0=u0, log=log,
+                   controller_params=[c.params for c in ctrls], common_random_numbers=True).run()
     sel = np.asarray(res.time) >= t_from
     window = float(np.sum(sel)) * dt
     n_s = len(seeds)
@@ -333,7 +333,7 @@ def compare_cyclic(turbine: Any, wind: float = 16.0, *, duration: float = 40.0, 
     kq = plant.params.r_c * plant.params.flap_stiffness
     xs = designs["collective"].x_trim
     for k, c in ctrls.items():
-        r = simulate(plant, c, wind, duration=duration, dt_plant=dt, x0=x0, u0=u0, log=log)
+        r = Scenario(turbine, c, wind, duration, dt, plant=plant, actuators=None, x0=x0, u0=u0, log=log).run()
         results[k] = r
         metrics[k] = blade_load_metrics(r, 0.5 * duration)
         sel = r.time >= 0.5 * duration

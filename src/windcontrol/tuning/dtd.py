@@ -43,7 +43,8 @@ from windcontrol.ident.subspace import N4SID
 from windcontrol.ident.validation import compare
 from windcontrol.linear.statespace import StateSpace, c2d
 from windcontrol.models import wind as W
-from windcontrol.sim import ActuatorLimits, simulate_batch
+from windcontrol.sim import ActuatorLimits
+from windcontrol.tuning.scenario import Scenario
 
 __all__ = ["AutotuneSettings", "Experiment", "Identified", "Candidate", "Selection", "AutotuneResult",
            "excitation_signal", "check_excitation", "run_experiments", "identify", "tune", "evaluate", "power_mean",
@@ -247,13 +248,12 @@ def _winds(mean: float, duration: float, seeds: list[int], turbine: Any, s: Auto
     return list(np.asarray(ws.values))
 
 
-def _sim(plant: Any, ctrl: DampedController, winds: list[np.ndarray], params: list[Any], duration: float,
-         x0u0: tuple[np.ndarray, np.ndarray], act: ActuatorLimits, s: AutotuneSettings,
-         crn: bool = False) -> Any:
-    return simulate_batch(plant, ctrl, winds, duration=duration, dt_plant=s.dt_plant, x0=x0u0[0], u0=x0u0[1],
-                          actuators=act, log=_LOG, decimation=int(round(s.dt_ctrl / s.dt_plant)),
-                          controller_params=params, common_random_numbers=crn,
-                          chunk_size=min(s.chunk, max(len(params), len(winds)) * (len(winds) if crn else 1)))
+def _sim(turbine: Any, plant: Any, ctrl: DampedController, winds: list[np.ndarray], params: list[Any],
+         duration: float, x0u0: tuple[np.ndarray, np.ndarray], s: AutotuneSettings, crn: bool = False) -> Any:
+    """One batch on ``plant`` with the turbine's actuator limits (a :class:`~windcontrol.tuning.scenario.Scenario`)."""
+    sc = Scenario(turbine, ctrl, winds, duration, s.dt_plant, plant=plant, x0=x0u0[0], u0=x0u0[1], log=tuple(_LOG),
+                  decimation=int(round(s.dt_ctrl / s.dt_plant)), controller_params=params, common_random_numbers=crn)
+    return sc.run(chunk_size=min(s.chunk, max(len(params), len(winds)) * (len(winds) if crn else 1)))
 
 
 def _del(x: np.ndarray, dt: float) -> float:
@@ -280,15 +280,15 @@ def run_experiments(turbine: Any, plant: Any, controller: Any, s: AutotuneSettin
     wseeds = [s.seed * 100_000 + i for i in range(s.n_experiments)]
     params = [dc.make_params(excitation=excitation_signal(k, n, s.dt_ctrl, s, s.seed * 1000 + i))
               for i, k in enumerate(kinds)]
-    act = ActuatorLimits.for_turbine(turbine)
     winds = _winds(s.exp_wind, s.exp_duration, wseeds, turbine, s)
-    res = _sim(plant, dc, winds, params, s.exp_duration, dc.initial_plant_state(plant, s.exp_wind), act, s)
+    res = _sim(turbine, plant, dc, winds, params, s.exp_duration, dc.initial_plant_state(plant, s.exp_wind), s)
     v_norm = s.normal_wind if s.normal_wind is not None else float(turbine.operation.wind_rated)
     nseeds = [s.seed * 100_000 + 50_000 + i for i in range(s.n_normal)]
-    ref = _sim(plant, dc, _winds(v_norm, s.exp_duration, nseeds, turbine, s), [dc.params] * s.n_normal,
-               s.exp_duration, dc.initial_plant_state(plant, v_norm), act, s)
+    ref = _sim(turbine, plant, dc, _winds(v_norm, s.exp_duration, nseeds, turbine, s), [dc.params] * s.n_normal,
+               s.exp_duration, dc.initial_plant_state(plant, v_norm), s)
     k0 = int(round(s.settle / s.dt_ctrl))
     ref_del = float(np.mean([_del(ref["torque_shaft"][i, k0:], s.dt_ctrl) for i in range(s.n_normal)]))
+    act = ActuatorLimits.for_turbine(turbine)
     lo, hi = act.lower["torque_gen_cmd"], act.upper["torque_gen_cmd"]
     out = []
     for i, k in enumerate(kinds):
@@ -485,8 +485,8 @@ def evaluate(turbine: Any, plant: Any, controller: Any, designs: list[DamperDesi
     """
     dc = DampedController.wrap(controller, limit=s.damper_limit * turbine.rated_torque)
     params = [dc.make_params(d) for d in designs]
-    res = _sim(plant, dc, _winds(wind, duration, seeds, turbine, s), params, duration,
-               dc.initial_plant_state(plant, wind), ActuatorLimits.for_turbine(turbine), s, crn=True)
+    res = _sim(turbine, plant, dc, _winds(wind, duration, seeds, turbine, s), params, duration,
+               dc.initial_plant_state(plant, wind), s, crn=True)
     k0 = int(round(s.settle / s.dt_ctrl))
     q = res["torque_shaft"][:, k0:].reshape(len(designs), len(seeds), -1)
     dels = np.array([[_del(q[i, j], s.dt_ctrl) for j in range(len(seeds))] for i in range(len(designs))])

@@ -40,8 +40,8 @@ from windcontrol.control.pitch import PIDGains, PIDParams, WindScheduledPID, win
 from windcontrol.errors import ConfigError
 from windcontrol.linear.operating import check_winds, operating_schedule
 from windcontrol.models import wind as W
-from windcontrol.sim import ActuatorLimits, simulate_batch
 from windcontrol.sim.core import rollout as core_rollout
+from windcontrol.tuning.scenario import Scenario
 
 __all__ = ["CostWeights", "smooth_del", "rollout", "PIDOptimisation", "optimize_pid", "evaluate_pid",
            "LOAD_SIGNALS", "turbine_limits"]
@@ -395,10 +395,8 @@ def evaluate_pid(turbine: Any, gain_tables: dict[str, PIDGains], wind: float, *,
     plist = [ctrl.params_for(gain_tables[k]) for k in labels]
     ws = W.kaimal_batch(float(wind), duration + discard, dt, seeds, hub_height=turbine.hub_height,
                         turbulence_class=turbulence_class).values
-    res = simulate_batch(turbine.plant("full"), ctrl, list(ws), duration=duration + discard, dt_plant=dt, seeds=seeds,
-                         controller_params=plist, common_random_numbers=True,
-                         actuators=ActuatorLimits.for_turbine(turbine), log=list(LOAD_SIGNALS),
-                         decimation=round(ctrl.dt / dt))
+    res = Scenario(turbine, ctrl, list(ws), duration + discard, dt, seeds=tuple(seeds), controller_params=plist,
+                   common_random_numbers=True, log=tuple(LOAD_SIGNALS), decimation=round(ctrl.dt / dt)).run()
     geo = _geometry(turbine)
     keep = res.time >= discard - 1e-9
     S = len(seeds)

@@ -89,7 +89,15 @@ def _check_seeds(seeds: Any) -> tuple[int, ...] | None:
 
 def _check_parts(sc: Scenario) -> None:
     """The checks of :class:`Scenario` on its turbine, controller, plant model and options."""
-    if not (callable(getattr(sc.turbine, "plant", None)) and hasattr(sc.turbine, "params")):
+    if sc.turbine is None:
+        if sc.plant is None:
+            raise ConfigError("turbine: expected a Turbine (windcontrol.models.turbine.load_turbine), or None with a "
+                              "plant, found None and no plant")
+        for name in ("actuators", "supervisor"):
+            if isinstance(getattr(sc, name), str):
+                raise ConfigError(f"{name}: expected no {FROM_TURBINE!r} without a turbine (pass the settings or "
+                                  f"None), found {getattr(sc, name)!r}")
+    elif not (callable(getattr(sc.turbine, "plant", None)) and hasattr(sc.turbine, "params")):
         raise ConfigError(f"turbine: expected a Turbine (windcontrol.models.turbine.load_turbine), found "
                           f"{type(sc.turbine).__name__}")
     if not (hasattr(sc.controller, "dt") and callable(getattr(sc.controller, "step", None))):
@@ -125,13 +133,29 @@ def _resolve_actuators(actuators: Any, turbine: Any) -> Any:
                       f"limits), found {actuators!r}")
 
 
+def _resolve_supervisor(supervisor: Any, turbine: Any) -> Any:
+    """The SupervisorSettings of ``Scenario.supervisor`` (None: no supervisor)."""
+    if supervisor is None:
+        return None
+    from windcontrol.control.supervisor import SupervisorSettings
+
+    if isinstance(supervisor, str) and supervisor == FROM_TURBINE:
+        return SupervisorSettings.for_turbine(turbine)
+    if isinstance(supervisor, SupervisorSettings):
+        return supervisor
+    raise ConfigError(f"supervisor: expected a SupervisorSettings, None (no supervisor) or {FROM_TURBINE!r} (the "
+                      f"turbine's settings), found {supervisor!r}")
+
+
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """One closed-loop run, or a batch of them, on one turbine with one controller structure.
 
     Attributes
     ----------
-    turbine : Turbine
+    turbine : Turbine or None
+        None for a plant that is not a turbine's (``plant`` given; then ``actuators`` and ``supervisor`` are not
+        ``"turbine"``), e.g. the crane study's electro-hydraulic plant.
     controller : DiscreteController
         A JAX-traceable controller (or, for :meth:`run` with ``stepping=True``, any stepping controller); its
         ``dt`` is the controller sample time [s] (:attr:`dt_ctrl`). :meth:`from_names` builds it from a name of
@@ -166,6 +190,13 @@ class Scenario:
         Batch: every parameter set on every wind/noise realisation (see ``simulate_batch``).
     metadata : mapping, optional
         Extra JSON-ready metadata stored in the result.
+    supervisor : SupervisorSettings, None or ``"turbine"``
+        None (default): the controller runs as given. Else the controller runs under the supervisor
+        (:func:`~windcontrol.control.supervisor.supervised`; ``"turbine"``:
+        :meth:`~windcontrol.control.supervisor.SupervisorSettings.for_turbine`), and :meth:`run` adds the replayed
+        ``supervisor_mode`` signal and ``metadata["supervisor"]``
+        (:func:`~windcontrol.control.supervisor.annotate_supervisor`). Resolved at construction: the attribute
+        then holds the settings and ``controller`` the supervised controller.
     """
 
     turbine: Any
@@ -185,6 +216,7 @@ class Scenario:
     controller_params: Any = None
     common_random_numbers: bool = False
     metadata: Mapping[str, Any] | None = None
+    supervisor: Any = None
 
     def __post_init__(self) -> None:
         _check_parts(self)
@@ -197,6 +229,17 @@ class Scenario:
         if self.plant is None:
             object.__setattr__(self, "plant", self.turbine.plant(self.plant_model))
         object.__setattr__(self, "actuators", _resolve_actuators(self.actuators, self.turbine))
+        supervisor = _resolve_supervisor(self.supervisor, self.turbine)
+        object.__setattr__(self, "supervisor", supervisor)
+        if supervisor is not None:
+            from windcontrol.control.supervisor import SupervisedController, supervised
+
+            c = self.controller  # a replace() of a supervised scenario keeps its supervised controller
+            if not isinstance(c, SupervisedController):
+                object.__setattr__(self, "controller", supervised(c, supervisor))
+            elif c.settings != supervisor:
+                raise ConfigError(f"supervisor: expected None or the settings of the controller's own supervisor "
+                                  f"(it runs under one already), found other settings: {supervisor!r}")
 
     @property
     def dt_ctrl(self) -> float:
@@ -214,7 +257,7 @@ class Scenario:
                    dt_ctrl: float | None = None, settings: Any = None, variant: str | None = None,
                    plant_model: str = "full", sensors: Mapping[str, Any] | None = None, actuators: Any = FROM_TURBINE,
                    decimation: int = 1, seeds: Sequence[int] | None = None, log: Sequence[str] | None = None,
-                   metadata: Mapping[str, Any] | None = None) -> Scenario:
+                   metadata: Mapping[str, Any] | None = None, supervisor: Any = None) -> Scenario:
         """A scenario from names: a shipped turbine (or its file, or a Turbine), a controller of the registry (or
         a controller object) and a :class:`WindSpec` (or the wind itself).
 
@@ -247,7 +290,7 @@ class Scenario:
             raise ConfigError(f"dt_ctrl: expected the controller's dt = {controller.dt:g} s, found {dt_ctrl:g} s")
         return cls(turbine, controller, wind, duration, dt_plant, plant_model=plant_model, sensors=sensors,
                    actuators=actuators, decimation=decimation, seeds=seeds, log=log,
-                   metadata=metadata)
+                   metadata=metadata, supervisor=supervisor)
 
     def _common(self) -> dict[str, Any]:
         return dict(duration=self.duration, dt_plant=self.dt_plant, x0=self.x0, u0=self.u0, sensors=self.sensors,
@@ -279,11 +322,18 @@ class Scenario:
             progress: Callable[[int, int], None] | None = None) -> Any:
         """Run it: ``simulate`` (a single run), ``simulate_stepping`` (``stepping``: the controller is called from
         Python, e.g. a DISCON library) or ``simulate_batch`` (a batch, in chunks of ``chunk_size`` with
-        ``progress(done, total)`` after each). Returns the :class:`~windcontrol.sim.SimResult`."""
+        ``progress(done, total)`` after each). Returns the :class:`~windcontrol.sim.SimResult`, annotated with the
+        supervisor's modes and transitions when the scenario has a ``supervisor``."""
         from windcontrol.sim import simulate, simulate_batch, simulate_stepping
 
         if stepping:
-            return simulate_stepping(**self.simulate_kwargs())
-        if self.is_batch:
-            return simulate_batch(**self.batch_kwargs(), chunk_size=chunk_size, progress=progress)
-        return simulate(**self.simulate_kwargs())
+            res = simulate_stepping(**self.simulate_kwargs())
+        elif self.is_batch:
+            res = simulate_batch(**self.batch_kwargs(), chunk_size=chunk_size, progress=progress)
+        else:
+            res = simulate(**self.simulate_kwargs())
+        if self.supervisor is None:
+            return res
+        from windcontrol.control.supervisor import annotate_supervisor
+
+        return annotate_supervisor(self.controller, res, approximate=True)

@@ -175,3 +175,18 @@ def test_a_supervised_run_is_the_supervised_controller_and_its_replay(nwp400):
     assert again.controller is sc.controller
     with pytest.raises(ConfigError, match=r"supervisor: expected None or the settings of the controller's own"):
         dataclasses.replace(sc, supervisor=SupervisorSettings.for_turbine(nwp400, overspeed_factor=1.1))
+
+
+def test_a_plant_without_a_turbine(nwp400, ctrl, x0):
+    """``turbine=None`` with a plant (the crane study's case): the turbine's defaults are refused by name, and the
+    run is the direct call."""
+    plant = nwp400.plant("two_mass")
+    with pytest.raises(ConfigError, match=r"turbine: expected a Turbine .*or None with a plant, found None and no"):
+        Scenario(None, ctrl, 8.0, 10.0)
+    with pytest.raises(ConfigError, match=r"actuators: expected no 'turbine' without a turbine .*found 'turbine'"):
+        Scenario(None, ctrl, 8.0, 10.0, plant=plant)
+    with pytest.raises(ConfigError, match=r"supervisor: expected no 'turbine' without a turbine"):
+        Scenario(None, ctrl, 8.0, 10.0, plant=plant, actuators=None, supervisor="turbine")
+    sc = Scenario(None, ctrl, 8.0, 20.0, plant=plant, actuators=None, x0=x0, log=_LOG, decimation=10)
+    direct = simulate(plant, ctrl, 8.0, duration=20.0, dt_plant=0.01, x0=x0, log=list(_LOG), decimation=10)
+    _same(sc.run(), direct)

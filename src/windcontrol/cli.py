@@ -120,25 +120,27 @@ def demo_cmd(
     except ImportError:
         console.print("[yellow]The Novak study is not available in this build.[/yellow]")
         return
-    _run_novak(out, quick=False, seed=1)
-
-
-def _run_novak(out: Path, quick: bool, seed: int) -> None:
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from windcontrol.studies import novak1995
     from windcontrol.studies.registry import study
 
-    entry = study("novak1995")
-    settings = entry.settings(seed, quick=quick)
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console) as prog:
-        task = prog.add_task("Novak 1995 study", total=len(novak1995.STAGES))
+    _run_study(study("novak1995"), out, quick=False, seed=1)
 
-        def on_stage(name: str) -> None:
-            prog.update(task, advance=1, description=f"Novak 1995: {name}")
+
+def _run_study(entry: object, out: Path, *, quick: bool, seed: int) -> None:
+    """Run a study of the registry with a progress display: a bar over its declared stages, else a spinner."""
+    from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    settings = entry.settings(seed, quick=quick)
+    stages = entry.stages()
+    columns = ((TextColumn("{task.description}"), BarColumn()) if stages else
+               (SpinnerColumn(), TextColumn("{task.description}")))
+    with Progress(*columns, TimeElapsedColumn(), console=console) as prog:
+        task = prog.add_task(f"{entry.name}: starting", total=len(stages) if stages else None)
+
+        def on_stage(stage: str) -> None:
+            prog.update(task, advance=1, description=f"{entry.name}: {stage} done")
 
         result = entry.run(settings, out, progress=on_stage)
-    console.print(f"Report: [bold]{result.report_path}[/bold]")
+    console.print(f"Report: [bold]{result.report_path or out / 'report.html'}[/bold]")
 
 
 def _study_names() -> tuple[str, ...]:
@@ -169,20 +171,7 @@ def study_cmd(
         raise _usage_error("Missing argument 'NAME'.")
     entry = study(name)
     writable_folder(out, "--out")  # before any progress output: a bad folder is one line on stderr, nothing else
-    if name == "novak1995":
-        _run_novak(out, quick=quick, seed=seed)
-        return
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
-    settings = entry.settings(seed, quick=quick)
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=console) as prog:
-        task = prog.add_task(f"{name}: starting", total=None)
-
-        def on_stage(stage: str) -> None:
-            prog.update(task, description=f"{name}: {stage} done")
-
-        result = entry.run(settings, out, progress=on_stage)
-    console.print(f"Report: [bold]{result.report_path or out / 'report.html'}[/bold]")
+    _run_study(entry, out, quick=quick, seed=seed)
 
 
 def _usage_error(message: str) -> Exception:

@@ -131,3 +131,19 @@ def test_study_run_returns_the_uniform_study_result(tmp_path, monkeypatch):
     again = entry.run("no-json", tmp_path / "other", progress=stages.append)
     assert again.findings == [{**finding, "holds": False}]  # no results.json: the result object's
     assert again.files == (tmp_path / "other" / "fig" / "a.png", tmp_path / "other" / "report.html")
+
+
+def test_stages_are_the_declared_ones(monkeypatch):
+    """``Study.stages()`` gives the study module's ``STAGES`` (or its settings module's), which the CLI's progress
+    bar counts; None where a study declares none (the CLI then shows a spinner). Real modules for the declared
+    ones; a stand-in for the undeclared case."""
+    import types
+
+    from windcontrol.studies import dtd_autotune_report, full_range, novak1995
+    from windcontrol.studies.registry import Study, study
+
+    assert study("novak1995").stages() == tuple(novak1995.STAGES)
+    assert study("full-range").stages() == tuple(full_range.STAGES)
+    assert study("dtd-autotune").stages() == tuple(dtd_autotune_report.STAGES)  # in its settings module
+    monkeypatch.setattr(Study, "_import", lambda self, module: types.SimpleNamespace())
+    assert Study("fake", "a stand-in", "fake", "fake", "FakeSettings").stages() is None

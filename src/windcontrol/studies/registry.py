@@ -104,6 +104,15 @@ class Study:
             return self.default(cls, self._import(self.settings_module), seed)
         return cls(seed=seed)
 
+    def stages(self) -> tuple[str, ...] | None:
+        """The stages the study reports to ``progress``, in order (the ``STAGES`` of its module or of its settings
+        module), or None where it does not declare them (imports the study)."""
+        for module in (self.module, self.settings_module):
+            stages = getattr(self._import(module), "STAGES", None)
+            if stages is not None:
+                return tuple(stages)
+        return None
+
     def run(self, settings: Any, out: str | Path, progress: Callable[[str], None] | None = None) -> StudyResult:
         """Run the study with ``settings`` and write its report under ``out``; ``progress(stage)`` after each stage.
         Returns its :class:`StudyResult` (the study's own result in ``.result``)."""

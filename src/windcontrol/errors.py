@@ -65,10 +65,10 @@ def require_positive(obj: object, names: tuple[str, ...], prefix: str = "") -> N
     Raises
     ------
     ConfigError
-        ``{prefix}{name}: expected a positive finite number, found {value!r}`` for the first that is not (a bool is
-        not a number here).
+        ``{prefix}{name}: expected a positive number, found {value!r}`` for the first that is not (a bool is not a
+        number here).
     """
     for name in names:
         v = getattr(obj, name)
         if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-            raise ConfigError(f"{prefix}{name}: expected a positive finite number, found {v!r}")
+            raise ConfigError(f"{prefix}{name}: expected a positive number, found {v!r}")

@@ -358,12 +358,12 @@ def test_mass_estimation_ekf_vs_rls(result):
 # ------------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("kw, match", [
     (dict(dt_ctrl=0.0123), r"settings\.dt_ctrl: expected a multiple of dt_plant"),
-    (dict(v_max=-1.0), r"settings\.v_max: expected a positive finite number, found -1\.0"),
+    (dict(v_max=-1.0), r"settings\.v_max: expected a positive number, found -1\.0"),
     (dict(lpv_alpha=1.5), r"settings\.lpv_alpha: expected a spectral-radius bound"),
     (dict(n_schedule=1), r"settings\.n_schedule: expected an integer >= 2"),
     (dict(mass_time=30.0, quiet_after=25.0), r"settings\.mass_time: expected at least"),
     (dict(seed=-3), r"settings\.seed: expected a non-negative integer"),
-    (dict(small_step_deg_s=0.0), r"settings\.small_step_deg_s: expected a positive finite number, found 0\.0"),
+    (dict(small_step_deg_s=0.0), r"settings\.small_step_deg_s: expected a positive number, found 0\.0"),
 ])
 def test_bad_settings(kw, match):
     with pytest.raises(ConfigError, match=match):

@@ -66,7 +66,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from windcontrol.errors import ConfigError, DesignError, require_positive
+from windcontrol.errors import ConfigError, DesignError
 from windcontrol.linear.operating import bisect, lerp_uniform
 from windcontrol.models import aero
 
@@ -129,8 +129,11 @@ class BaselineSettings:
     nl_gain_speed: float = 1.2
 
     def __post_init__(self) -> None:
-        require_positive(self, ("omega_n", "zeta", "filter_corner", "slip", "pitch_switch", "torque_max_factor",
-                                "ps_percent", "wse_bandwidth", "wind_filter_corner"), "baseline.")
+        for name in ("omega_n", "zeta", "filter_corner", "slip", "pitch_switch", "torque_max_factor", "ps_percent",
+                     "wse_bandwidth", "wind_filter_corner"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"baseline.{name}: expected a positive finite number, found {v!r}")
         if not (isinstance(self.nl_gain_speed, int | float) and self.nl_gain_speed > 1.0):
             raise ConfigError(f"baseline.nl_gain_speed: expected a relative speed > 1 (inf: off), found "
                               f"{self.nl_gain_speed!r}")

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from windcontrol.control.lq import dlqe, lqr
-from windcontrol.errors import ConfigError, DesignError, require_positive
+from windcontrol.errors import ConfigError, DesignError
 from windcontrol.linear.operating import OperatingSchedule, check_winds, operating_schedule
 from windcontrol.linear.operating import lerp_uniform as _lerp
 from windcontrol.models import aero
@@ -91,8 +91,10 @@ class MIMOLQRSettings:
             v = np.asarray(getattr(self, name), dtype=float)
             if v.shape != (n,) or not np.all(np.isfinite(v) & (v > 0)):
                 raise ConfigError(f"lqr.{name}: expected {n} positive scales, found {getattr(self, name)!r}")
-        require_positive(self, ("pitch_penalty_below_rated", "q_wind", "process_fraction", "mean_wind_tau",
-                                "integral_leak"), "lqr.")
+        for name in ("pitch_penalty_below_rated", "q_wind", "process_fraction", "mean_wind_tau", "integral_leak"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"lqr.{name}: expected a positive finite number, found {v!r}")
         if not (isinstance(self.n_grid, int) and self.n_grid >= 2):
             raise ConfigError(f"lqr.n_grid: expected an integer >= 2, found {self.n_grid!r}")
 

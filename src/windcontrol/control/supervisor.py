@@ -44,7 +44,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from windcontrol.errors import ConfigError, require_positive
+from windcontrol.errors import ConfigError
 
 __all__ = ["MODES", "CAUSES", "SupervisorSettings", "SupervisorState", "SupervisedController", "Transition",
            "supervised", "supervisor_trace", "transitions_from_result", "annotate_supervisor"]
@@ -98,9 +98,12 @@ class SupervisorSettings:
     omega_regulated: float = math.inf
 
     def __post_init__(self) -> None:
-        require_positive(self, ("wind_cut_in", "wind_cut_out", "omega_cut_in", "omega_overspeed", "wind_window",
-                                "accel_max", "vibration_max", "accel_tau", "rate_startup", "rate_normal",
-                                "rate_emergency", "feather_tolerance"), "supervisor.")
+        for name in ("wind_cut_in", "wind_cut_out", "omega_cut_in", "omega_overspeed", "wind_window", "accel_max",
+                     "vibration_max", "accel_tau", "rate_startup", "rate_normal", "rate_emergency",
+                     "feather_tolerance"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"supervisor.{name}: expected a positive finite number, found {v!r}")
         if not self.wind_cut_in + 2 * self.hysteresis < self.wind_cut_out:
             raise ConfigError(f"supervisor.hysteresis: expected cut-in + 2·hysteresis < cut-out, found "
                               f"{self.wind_cut_in:g} + 2·{self.hysteresis:g} ≥ {self.wind_cut_out:g} m/s")

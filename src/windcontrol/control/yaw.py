@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from windcontrol.errors import ConfigError, require_positive
+from windcontrol.errors import ConfigError
 from windcontrol.models.plant import Plant, PlantModel, Signals
 
 __all__ = ["YawSettings", "YawState", "YawController", "yaw_plant", "YawEvent", "yaw_trace", "wrap_angle"]
@@ -85,8 +85,11 @@ class YawSettings:
         return cls(wind_rated=float(op.wind_rated), wind_cut_in=float(op.wind_cut_in), window=window)
 
     def __post_init__(self) -> None:
-        require_positive(self, ("wind_rated", "wind_cut_in", "window", "threshold_region2", "threshold_region3",
-                                "brake_threshold", "yaw_rate"), "yaw.")
+        for name in ("wind_rated", "wind_cut_in", "window", "threshold_region2", "threshold_region3",
+                     "brake_threshold", "yaw_rate"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"yaw.{name}: expected a positive finite number, found {v!r}")
         if not self.wind_cut_in < self.wind_rated:
             raise ConfigError(f"yaw.wind_cut_in: expected below wind_rated = {self.wind_rated:g} m/s, found "
                               f"{self.wind_cut_in:g} m/s")

@@ -57,7 +57,7 @@ from windcontrol.emulator.supervision import (
     realtime_priority,
     set_parent_death_signal,
 )
-from windcontrol.errors import ConfigError, DeviceError, SafetyTrip, require_positive
+from windcontrol.errors import ConfigError, DeviceError, SafetyTrip
 from windcontrol.models.generator import PmsgCircuit
 
 __all__ = ["EmulatorConfig", "CqCurve", "Emulator", "LoopStats", "LoopProcessSpec", "run_emulator_process",
@@ -135,7 +135,10 @@ class EmulatorConfig:
                 raise ConfigError(f"{name}: expected a finite wind speed ≥ 0 m/s, found {v!r}")
         if self.wind_max is not None and self.wind > self.wind_max:
             raise ConfigError(f"wind: expected at most wind_max = {self.wind_max:g} m/s, found {self.wind!r}")
-        require_positive(self, ("derivative_tau", "slew", "kick_duration", "standstill", "heartbeat_timeout"))
+        for name in ("derivative_tau", "slew", "kick_duration", "standstill", "heartbeat_timeout"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"{name}: expected a positive finite number, found {v!r}")
         if self.io_timeout is not None and not 0 < self.io_timeout <= 1:
             raise ConfigError(f"io_timeout: expected 0–1 s, found {self.io_timeout!r}")
         for name in ("telemetry_every", "meter_stale_limit"):

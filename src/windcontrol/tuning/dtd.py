@@ -35,7 +35,7 @@ import scipy.signal
 
 from windcontrol.analysis.fatigue import damage_equivalent_load
 from windcontrol.control.damper import DampedController, DamperDesign, bandpass_coefficients, mode_damping
-from windcontrol.errors import ConfigError, DataError, IdentificationError, require_positive
+from windcontrol.errors import ConfigError, DataError, IdentificationError
 from windcontrol.ident.continuous import to_continuous
 from windcontrol.ident.data import IdData
 from windcontrol.ident.excitation import chirp, prbs
@@ -121,9 +121,12 @@ class AutotuneSettings:
     chunk: int = 32
 
     def __post_init__(self) -> None:
-        require_positive(self, ("dt_ctrl", "dt_plant", "exp_wind", "exp_duration", "amplitude", "dt_id", "prefilter_hz",
-                                "res_zeta_max", "gain_span", "zeta_scale", "select_wind", "short_duration",
-                                "long_duration", "damper_limit"), "dtd.")
+        for f in ("dt_ctrl", "dt_plant", "exp_wind", "exp_duration", "amplitude", "dt_id", "prefilter_hz",
+                  "res_zeta_max", "gain_span", "zeta_scale", "select_wind", "short_duration", "long_duration",
+                  "damper_limit"):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"dtd.{f}: expected a positive finite number, found {v!r}")
         for f in ("n_experiments", "n_normal", "max_order", "short_seeds", "n_best", "long_seeds", "chunk",
                   "prbs_bits"):
             v = getattr(self, f)

@@ -93,10 +93,6 @@ def _check_parts(sc: Scenario) -> None:
         if sc.plant is None:
             raise ConfigError("turbine: expected a Turbine (windcontrol.models.turbine.load_turbine), or None with a "
                               "plant, found None and no plant")
-        for name in ("actuators", "supervisor"):
-            if isinstance(getattr(sc, name), str):
-                raise ConfigError(f"{name}: expected no {FROM_TURBINE!r} without a turbine (pass the settings or "
-                                  f"None), found {getattr(sc, name)!r}")
     elif not (callable(getattr(sc.turbine, "plant", None)) and hasattr(sc.turbine, "params")):
         raise ConfigError(f"turbine: expected a Turbine (windcontrol.models.turbine.load_turbine), found "
                           f"{type(sc.turbine).__name__}")
@@ -122,11 +118,19 @@ def _check_batch(sc: Scenario) -> None:
         raise ConfigError(f"seeds: expected one seed per wind record ({len(sc.wind)}), found {len(sc.seeds)}")
 
 
+def _turbine_for(name: str, turbine: Any) -> Any:
+    """The turbine a ``"turbine"`` value of field ``name`` takes its settings from (refused without one)."""
+    if turbine is None:
+        raise ConfigError(f"{name}: expected no {FROM_TURBINE!r} without a turbine (pass the settings or None), "
+                          f"found {FROM_TURBINE!r}")
+    return turbine
+
+
 def _resolve_actuators(actuators: Any, turbine: Any) -> Any:
     from windcontrol.sim import ActuatorLimits
 
     if isinstance(actuators, str) and actuators == FROM_TURBINE:
-        return ActuatorLimits.for_turbine(turbine)
+        return ActuatorLimits.for_turbine(_turbine_for("actuators", turbine))
     if actuators is None or isinstance(actuators, ActuatorLimits):
         return actuators
     raise ConfigError(f"actuators: expected an ActuatorLimits, None (no limits) or {FROM_TURBINE!r} (the turbine's "
@@ -140,7 +144,7 @@ def _resolve_supervisor(supervisor: Any, turbine: Any) -> Any:
     from windcontrol.control.supervisor import SupervisorSettings
 
     if isinstance(supervisor, str) and supervisor == FROM_TURBINE:
-        return SupervisorSettings.for_turbine(turbine)
+        return SupervisorSettings.for_turbine(_turbine_for("supervisor", turbine))
     if isinstance(supervisor, SupervisorSettings):
         return supervisor
     raise ConfigError(f"supervisor: expected a SupervisorSettings, None (no supervisor) or {FROM_TURBINE!r} (the "
